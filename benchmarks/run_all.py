@@ -39,6 +39,7 @@ def main() -> None:
     quick = ["--quick"] if args.quick else []
     run("kinematics (issue 2)", [py, str(HERE / "bench_kinematics.py"), *quick])
     run("PLC scan", [py, str(HERE / "bench_plc_scan.py")])
+    run("cell scan cost in bytecodes (machine-independent)", [py, str(HERE / "bench_scan_cost.py")])
     boxes = ["--boxes", "9"] if args.quick else []
     run("27-box cell job, free-running (issue 3)",
         [py, str(HERE / "bench_cell.py"), "--no-profile", *boxes])  # fmt: skip

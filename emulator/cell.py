@@ -120,7 +120,10 @@ class Cell:
         outs = self.io.outputs
         self._x = self.cpu.memory.x
         self._y = self.cpu.memory.y
-        self._out = {name: ref.index for name, ref in outs.items()}
+        self._y_indices = tuple(
+            outs[name].index
+            for name in ("servo_on", "drive_reset", "x_clear", "y_clear", "z_clear", "gripper")
+        )
         self._drive_list = [self.drives[a] for a in AXES]
         self._x_indices = tuple(
             ins[name].index
@@ -137,6 +140,7 @@ class Cell:
             (self.drives[by_channel[ch]], outs[f"{by_channel[ch]}_sign"].index) for ch in range(3)
         ]
         self._last_inputs: tuple[tuple[bool, ...], ...] = ((),) * 4
+        self._input_key: tuple[Any, ...] = ()  # what _last_inputs were made from
 
     # ---- public surface ----
     @property
@@ -190,6 +194,7 @@ class Cell:
         for d in self._drive_list:
             d.power_off()
         self._last_inputs = ((),) * 4
+        self._input_key = ()
         self.powered = False
 
     def power_on(self) -> None:
@@ -235,15 +240,17 @@ class Cell:
         self._grip_cmd, self._grip_elapsed_ns, self._next_box = snap["gripper"]
         self.placements = [Placement(*p) for p in snap["placements"]]
         self._last_inputs = tuple(tuple(i) for i in snap["last_inputs"])
+        self._input_key = ()  # recompute the drives' inputs at the next scan
 
     # ---- the scan ----
     def _scan(self) -> None:
+        # (spelled out, with the index tables of _bind unpacked: this runs 1000 times per
+        # simulated second, and every Python-level operation here costs ~10 ns)
         x = self._x
         y = self._y
         robot = self.robot
         dx, dy, dz, dw = self._drive_list
-        sw = robot.switches()
-        sx, sy, sz, sww = sw["x"], sw["y"], sw["z"], sw["w"]
+        sx, sy, sz, sww = robot.switch_states
         # 1. input refresh (indices unpacked from the I/O assignment, see _bind)
         (
             i_xdog, i_ydog, i_zdog, i_wdog, i_xfl, i_xrl, i_ypl, i_yml, i_zpl, i_zml,
@@ -260,52 +267,57 @@ class Cell:
         x[i_yml] = sy.limit_min
         x[i_zpl] = sz.limit_max
         x[i_zml] = sz.limit_min
-        x[i_xz] = dx.op
-        x[i_yz] = dy.op
-        x[i_zz] = dz.op
-        x[i_xinp] = dx.inp
-        x[i_yinp] = dy.inp
-        x[i_zinp] = dz.inp
-        x[i_winp] = dw.inp
-        x[i_xalm] = dx.alm
-        x[i_yalm] = dy.alm
-        x[i_zalm] = dz.alm
-        x[i_walm] = dw.alm
-        x[i_rd] = dx.rd and dy.rd and dz.rd and dw.rd
-        x[i_estop] = not self.estop_pressed
+        x[i_xz], x[i_xinp], x[i_xalm], x_rd = dx.outputs()  # (OP, INP, ALM, RD)
+        x[i_yz], x[i_yinp], x[i_yalm], y_rd = dy.outputs()
+        x[i_zz], x[i_zinp], x[i_zalm], z_rd = dz.outputs()
+        _, x[i_winp], x[i_walm], w_rd = dw.outputs()  # (the wrist's Z goes to the 1PG)
+        x[i_rd] = x_rd and y_rd and z_rd and w_rd
+        estop = self.estop_pressed
+        x[i_estop] = not estop
         x[i_grip] = robot.gripper_closed
         # 2.-3. program, END (communication service), output refresh
-        self.cpu.scan(self.now_ns, self.scan_period_ns)
-        # 4. the field for one scan period
-        oo = self._out
         dt = self.scan_period_ns
-        son = bool(y[oo["servo_on"]])
-        res = bool(y[oo["drive_reset"]])
-        em2 = not self.estop_pressed
-        inputs = (
-            (son, not sx.limit_max, not sx.limit_min, em2, res, bool(y[oo["x_clear"]])),
-            (son, not sy.limit_max, not sy.limit_min, em2, res, bool(y[oo["y_clear"]])),
-            (son, not sz.limit_max, not sz.limit_min, em2, res, bool(y[oo["z_clear"]])),
-            (son, not sww.limit_max, not sww.limit_min, em2, res, self.pg.clr),
-        )
-        if inputs != self._last_inputs:  # set_inputs only on a change: it is edge-aware
-            for d, new, old in zip(self._drive_list, inputs, self._last_inputs, strict=True):
-                if new != old:
-                    son_, lsp, lsn, em2_, res_, cr = new
-                    d.set_inputs(son=son_, lsp=lsp, lsn=lsn, em2=em2_, res=res_, cr=cr)
-            self._last_inputs = inputs
-        lines = self.pulse_outputs.advance(dt)
-        for channel, (drive, sign_index) in enumerate(self._channel_drive):
-            drive.advance(dt, lines[channel], _SIGN_ON if y[sign_index] else _SIGN_OFF)
-        fp, rp = self.pg.advance(dt, dog=sww.dog, pg0=dw.op)
+        self.cpu.scan(self.now_ns, dt)
+        # 4. the field for one scan period: the drives' inputs first (set_inputs only on a
+        # change: it is edge-aware), then the pulse lines over the period
+        o_son, o_res, o_xc, o_yc, o_zc, o_grip = self._y_indices
+        pg = self.pg
+        key = (y[o_son], y[o_res], y[o_xc], y[o_yc], y[o_zc], pg.clr, estop, sx, sy, sz, sww)
+        if key != self._input_key:
+            self._input_key = key
+            self._drive_inputs(key)
+        (d0, s0), (d1, s1), (d2, s2) = self._channel_drive
+        l0, l1, l2 = self.pulse_outputs.advance(dt)
+        d0.advance(dt, l0, _SIGN_ON if y[s0] else _SIGN_OFF)
+        d1.advance(dt, l1, _SIGN_ON if y[s1] else _SIGN_OFF)
+        d2.advance(dt, l2, _SIGN_ON if y[s2] else _SIGN_OFF)
+        fp, rp = pg.advance(dt, dog=sww.dog, pg0=dw.op)
         dw.advance(dt, fp, rp)
         robot.set_motor_positions(
             dx.position_enc, dy.position_enc, dz.position_enc, dw.position_enc
         )
-        if y[oo["gripper"]] != self._grip_cmd or self._grip_cmd != robot.gripper_closed:
-            self._gripper(bool(y[oo["gripper"]]), dt)
+        grip = y[o_grip]
+        if grip != self._grip_cmd or grip != robot.gripper_closed:
+            self._gripper(bool(grip), dt)
         self.now_ns += dt
         self.scans += 1
+
+    def _drive_inputs(self, key: tuple[Any, ...]) -> None:
+        """Set the drives' input terminals from the Y image, the switches and the E-stop:
+        SON, LSP/LSN (the limit switches, normally closed), EM2, RES, CR (the clear signal)."""
+        son, res, xc, yc, zc, pg_clr, estop, sx, sy, sz, sww = key
+        em2 = not estop
+        inputs = (
+            (bool(son), not sx.limit_max, not sx.limit_min, em2, bool(res), bool(xc)),
+            (bool(son), not sy.limit_max, not sy.limit_min, em2, bool(res), bool(yc)),
+            (bool(son), not sz.limit_max, not sz.limit_min, em2, bool(res), bool(zc)),
+            (bool(son), not sww.limit_max, not sww.limit_min, em2, bool(res), pg_clr),
+        )
+        for d, new, old in zip(self._drive_list, inputs, self._last_inputs, strict=True):
+            if new != old:
+                son_, lsp, lsn, em2_, res_, cr = new
+                d.set_inputs(son=son_, lsp=lsp, lsn=lsn, em2=em2_, res=res_, cr=cr)
+        self._last_inputs = inputs
 
     def _gripper(self, command: bool, dt_ns: int) -> None:  # only called while changing
         """The solenoid gripper: the sensor follows the command after the close time (R).

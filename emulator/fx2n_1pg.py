@@ -25,15 +25,12 @@ from typing import Any
 
 from emulator.errors import DeviceError, StateError
 from emulator.fx2n_1pg_bfm import (
-    BFM_ACCEL_TIME,
-    BFM_BIAS_SPEED,
     BFM_COMMAND,
     BFM_COUNT,
     BFM_CREEP_SPEED,
     BFM_CURRENT_ADDRESS,
     BFM_ERROR_CODE,
     BFM_JOG_SPEED,
-    BFM_MAX_SPEED,
     BFM_PARAMETERS,
     BFM_SPEED_I,
     BFM_STATUS,
@@ -60,11 +57,9 @@ from emulator.fx2n_1pg_bfm import (
     MODEL_CODE,
     P_COUNT_AFTER_DOG,
     P_DOG_REVERSE,
-    P_MULTIPLIER_MASK,
     P_PLS_DIR,
     P_ROTATION,
     P_STOP_REVERSE,
-    P_UNIT_MASK,
     P_ZERO_RETURN_FORWARD,
     READ_ONLY,
     S_ERROR,
@@ -73,6 +68,7 @@ from emulator.fx2n_1pg_bfm import (
     S_POSITIONING_DONE,
     S_READY,
     S_ZERO_DONE,
+    bfm_ramp,
     check_index,
     default_bfm,
     error_code,
@@ -103,8 +99,12 @@ class ZeroPhase(Enum):
     COUNTING = "counting"  # counting zero-point signals on PG0
 
 
-# a module constant: Enum member look-ups through the class are slow, advance() runs every scan
+# module constants: Enum member look-ups through the class are slow, advance() runs every scan
 _OP_NONE = Operation.NONE
+_OP_ZERO_RETURN = Operation.ZERO_RETURN
+_REST = (IDLE, IDLE)  # (FP, RP) of a unit at rest, FP/RP format or direction OFF
+_REST_DIRECTION_ON = (IDLE, _DIRECTION_ON)  # at rest, PLS/DIR format, direction ON
+_BFM_NUMBERS = frozenset(range(BFM_COUNT))
 
 
 @dataclass(slots=True)
@@ -123,20 +123,23 @@ class FX2N1PG:
     dog_prev: bool = False
     pg0_prev: bool = False
     clr_left_ns: int = 0  # the CLR output (to the drive's CR) stays ON this much longer
-
-    @property
-    def clr(self) -> bool:
-        """The CLR output: ON for CLR_PULSE_NS after a zero return ends (clears the droop)."""
-        return self.clr_left_ns > 0
+    # The CLR output: ON for CLR_PULSE_NS after a zero return ends (clears the droop). Always
+    # clr_left_ns > 0, kept as a plain attribute because the cell reads it every scan.
+    clr: bool = field(default=False, init=False, repr=False, compare=False)
 
     # ---- FROM / TO ----
+    # (FROM #28, DFROM #26 and TO #25 run every scan: the common case is a set look-up, and an
+    # unchanged command word returns at once)
     def read_bfm(self, index: int) -> int:
-        if not 0 <= index < BFM_COUNT:  # (check_index only on the error path: FROM every scan)
-            check_index(index)
+        if index in _BFM_NUMBERS:
+            return self.bfm[index]
+        check_index(index)  # raises
         return self.bfm[index]
 
     def write_bfm(self, index: int, value: int) -> None:
-        if not 0 <= index < BFM_COUNT:
+        if index == BFM_COMMAND and value == self.bfm[BFM_COMMAND]:
+            return  # commands act on edges only
+        if index not in _BFM_NUMBERS:
             check_index(index)
         if not -0x8000 <= value <= 0xFFFF:
             raise DeviceError(f"FX2N-1PG BFM #{index}: {value} does not fit a 16-bit word")
@@ -263,24 +266,11 @@ class FX2N1PG:
         self.bfm[BFM_STATUS] |= S_READY
 
     def _ramp(self) -> Ramp | None:
-        params = self.bfm[BFM_PARAMETERS]
-        if params & (P_UNIT_MASK | P_MULTIPLIER_MASK):
-            self._error(error_code(BFM_PARAMETERS, ERR_UNSUPPORTED))
+        ramp = bfm_ramp(self.bfm)
+        if isinstance(ramp, int):
+            self._error(ramp)
             return None
-        max_hz = self._s32(BFM_MAX_SPEED)
-        if not MIN_SPEED_HZ <= max_hz <= MAX_SPEED_HZ:
-            self._error(error_code(BFM_MAX_SPEED, ERR_RANGE))
-            return None
-        bias_hz = self.bfm[BFM_BIAS_SPEED]
-        if bias_hz > max_hz:
-            self._error(error_code(BFM_BIAS_SPEED, ERR_RANGE))
-            return None
-        time_ms = self.bfm[BFM_ACCEL_TIME]
-        if time_ms > 0x7FFF:
-            self._error(error_code(BFM_ACCEL_TIME, ERR_RANGE))
-            return None
-        # #15 is one time for both ramps: slope (max - bias) / time (HARDWARE.md).
-        return Ramp(bias_hz, max_hz, time_ms, time_ms)
+        return ramp
 
     def _speed(self, index: int, *, wide: bool) -> int | None:
         speed = self._s32(index) if wide else self.bfm[index]
@@ -295,44 +285,61 @@ class FX2N1PG:
     ) -> tuple[LineSignal, LineSignal]:
         """(FP, RP) over the next `dt_ns`. dog, pg0 (zero-point signal) and stop (the STOP
         input) are sampled once, at the start of the interval; a rising pg0 counts once."""
-        op = self.operation
+        # (every scan: a unit at rest returns a prebuilt pair; a move polls STOP and the limits
+        # here and calls out only for the zero-return sequence)
         if self.clr_left_ns:
-            self.clr_left_ns = max(0, self.clr_left_ns - dt_ns)
-        if op is not _OP_NONE:
-            self._poll(dog, pg0, stop)
-        self.dog_prev, self.pg0_prev = dog, pg0
-        pulses = self.profile.advance(dt_ns)
-        if pulses:
-            address = self.current_address() + (pulses if self.forward else -pulses)
-            if not -(1 << 31) <= address < 1 << 31:
-                self.bfm[BFM_STATUS] |= S_OVERFLOW  # R: wraps and flags overflow
-            self._set_s32(BFM_CURRENT_ADDRESS, address)
-        if self.operation is not _OP_NONE and not self.profile.busy:
+            self.clr_left_ns = left = max(0, self.clr_left_ns - dt_ns)
+            self.clr = left > 0
+        op = self.operation
+        profile = self.profile
+        bfm = self.bfm
+        if op is _OP_NONE:
+            if not profile.busy:
+                self.dog_prev = dog
+                self.pg0_prev = pg0
+                if self.direction_level and bfm[BFM_PARAMETERS] & P_PLS_DIR:
+                    return _REST_DIRECTION_ON
+                return _REST
+        elif not self.aborted:
+            params = bfm[BFM_PARAMETERS]
+            limit = C_FORWARD_LIMIT if self.forward else C_REVERSE_LIMIT
+            # STOP input (polarity #3 b14), or a limit in the direction of travel (R: no error).
+            if stop != ((params & P_STOP_REVERSE) != 0) or bfm[BFM_COMMAND] & limit:
+                self._abort()
+            elif op is _OP_ZERO_RETURN:
+                self._poll_zero_return(dog != ((params & P_DOG_REVERSE) != 0), pg0, params)
+        self.dog_prev = dog
+        self.pg0_prev = pg0
+        pulses = profile.advance(dt_ns)
+        if pulses:  # #27,#26 += pulses: #27 (and the overflow test) only on a carry
+            low = bfm[BFM_CURRENT_ADDRESS]
+            low = low + pulses if self.forward else low - pulses
+            if not low >> 16:  # still 0..0xFFFF: no carry, no borrow
+                bfm[BFM_CURRENT_ADDRESS] = low
+            else:
+                self._carry_address(low)
+        if not profile.busy and self.operation is not _OP_NONE:
             self._end_operation()
-        params = self.bfm[BFM_PARAMETERS]
-        if params & P_PLS_DIR:  # pulses on FP, direction level on RP
+        if bfm[BFM_PARAMETERS] & P_PLS_DIR:  # pulses on FP, direction level on RP
             return pulse_line(pulses), _DIRECTION_ON if self.direction_level else IDLE
         if not pulses:
-            return IDLE, IDLE
+            return _REST
         if self.direction_level:  # FP/RP: forward pulses on FP, reverse on RP
             return pulse_line(pulses), IDLE
         return IDLE, pulse_line(pulses)
 
-    def _poll(self, dog_in: bool, pg0: bool, stop_in: bool) -> None:
-        params = self.bfm[BFM_PARAMETERS]
-        command = self.bfm[BFM_COMMAND]
+    def _carry_address(self, low: int) -> None:
+        """The current address after a move whose new low word `low` left 0..0xFFFF."""
+        high = self.bfm[BFM_CURRENT_ADDRESS + 1]
+        address = ((high - 0x10000 if high & 0x8000 else high) << 16) + low
+        if not -(1 << 31) <= address < 1 << 31:
+            self.bfm[BFM_STATUS] |= S_OVERFLOW  # R: wraps and flags overflow
+        self._set_s32(BFM_CURRENT_ADDRESS, address)
+
+    def _poll_zero_return(self, dog: bool, pg0: bool, params: int) -> None:
+        """A zero return's DOG (`dog`: logic already applied) and PG0, at an interval's start."""
         ramp = self.ramp
         assert ramp is not None
-        if self.aborted:
-            return
-        limit = C_FORWARD_LIMIT if self.forward else C_REVERSE_LIMIT
-        # STOP input (polarity #3 b14), or a limit in the direction of travel (R: no error).
-        if stop_in != bool(params & P_STOP_REVERSE) or command & limit:
-            self._abort()
-            return
-        if self.operation is not Operation.ZERO_RETURN:
-            return
-        dog = dog_in != bool(params & P_DOG_REVERSE)
         target = self.bfm[BFM_ZERO_SIGNAL_COUNT]
         if self.zero_phase is ZeroPhase.FAST:
             if not dog:
@@ -353,6 +360,7 @@ class FX2N1PG:
             self._set_s32(BFM_CURRENT_ADDRESS, self._s32(BFM_ZERO_POINT_ADDRESS))
             self.bfm[BFM_STATUS] |= S_ZERO_DONE
             self.clr_left_ns = CLR_PULSE_NS
+            self.clr = True
             self.profile.stop_now()
             self._end_operation()
 
@@ -402,6 +410,7 @@ class FX2N1PG:
             raise StateError(f"FX2N-1PG snapshot is malformed: {exc!r}") from exc
         self.bfm, self.profile, self.ramp = bfm, profile, ramp
         self.clr_left_ns = int(snap.get("clr_left_ns", 0))
+        self.clr = self.clr_left_ns > 0
         (
             self.operation,
             self.forward,

@@ -8,6 +8,8 @@ the table can be read (and documented, docs/positioning.md) on its own.
 from __future__ import annotations
 
 from emulator.errors import DeviceError
+from emulator.plc.devices import to_s32
+from emulator.profile import Ramp
 
 MODEL_CODE = 5110  # BFM #30
 BFM_COUNT = 32
@@ -116,3 +118,20 @@ def check_index(index: int) -> None:
     """Raise `DeviceError` unless BFM #index exists (#0-#31)."""
     if not 0 <= index < BFM_COUNT:
         raise DeviceError(f"FX2N-1PG has BFM #0-#{BFM_COUNT - 1}; #{index} does not exist")
+
+
+def bfm_ramp(bfm: list[int]) -> Ramp | int:
+    """The ramp #3, #4-#6 and #15 give, or the #29 error code of the first bad item (R)."""
+    if bfm[BFM_PARAMETERS] & (P_UNIT_MASK | P_MULTIPLIER_MASK):
+        return error_code(BFM_PARAMETERS, ERR_UNSUPPORTED)
+    max_hz = to_s32(bfm[BFM_MAX_SPEED] | (bfm[BFM_MAX_SPEED + 1] << 16))
+    if not MIN_SPEED_HZ <= max_hz <= MAX_SPEED_HZ:
+        return error_code(BFM_MAX_SPEED, ERR_RANGE)
+    bias_hz = bfm[BFM_BIAS_SPEED]
+    if bias_hz > max_hz:
+        return error_code(BFM_BIAS_SPEED, ERR_RANGE)
+    time_ms = bfm[BFM_ACCEL_TIME]
+    if time_ms > 0x7FFF:
+        return error_code(BFM_ACCEL_TIME, ERR_RANGE)
+    # #15 is one time for both ramps: slope (max - bias) / time (HARDWARE.md).
+    return Ramp(bias_hz, max_hz, time_ms, time_ms)

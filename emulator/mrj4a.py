@@ -1,8 +1,8 @@
 """MR-J4-A servo amplifier in position control: the MRJ4A device, wiring its parts together.
 
 Parts: mrj4a_params (constants, DriveParams, validation), mrj4a_lines (PA13 input decoding),
-mrj4a_state (state machine table, plain-data state, snapshots), mrj4a_motion (loop and coast
-integrals); here the gear, the loop step, outputs (RD, INP, ZSP, ALM, OP), alarms and events.
+mrj4a_state (state machine and its table, plain-data state, snapshots), mrj4a_motion (loop and
+coast integrals); here the gear, the per-interval step, outputs (RD, INP, ZSP, ALM, OP).
 Their public names are re-exported (`from emulator.mrj4a import DriveParams, MRJ4A`). "HW" rows
 are in /work/shared/design/HARDWARE.md ("MR-J4-A servo amplifier"); docs/drive.md explains
 every modelling choice (tag R = assumed, configurable).
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from math import floor
 from typing import Any
 
 from emulator.errors import DeviceError, ParameterError, StateError
@@ -48,6 +49,7 @@ from emulator.mrj4a_state import (
     DriveInputs,
     DriveMonitor,
     DriveState,
+    DriveStateMachine,
     parse_snapshot,
     snapshot_data,
 )
@@ -81,11 +83,13 @@ __all__ = [
 _SERVO_ON = DriveState.SERVO_ON
 _OFF = DriveState.OFF
 _REST_SNAP_ENC = 1e-3  # droop this small at zero command speed is settled (numerical only)
+_N = ENCODER_PULSES_PER_REV
 
 
-class MRJ4A:
-    """One MR-J4-A amplifier and its motor. The cell calls set_inputs() then advance() once
-    per interval and reads the outputs; see docs/drive.md for the model."""
+class MRJ4A(DriveStateMachine):
+    """One MR-J4-A amplifier and its motor. The cell calls set_inputs() (on a change) and
+    advance() once per interval, then reads outputs() and position_enc; see docs/drive.md.
+    The input terminals and the state machine are in the base, DriveStateMachine."""
 
     def __init__(self, params: DriveParams | None = None, *, name: str = "") -> None:
         self.name = name
@@ -95,15 +99,36 @@ class MRJ4A:
         self._derive()
 
     def _derive(self) -> None:
-        """Cache what advance() needs from the parameters (recomputed when they change)."""
+        """Cache what advance() and the outputs need from the parameters (recomputed whenever
+        they change); drops advance()'s caches (_written, _set_interval)."""
         p = self._p
         self._cmx, self._cdv = p.gear()
         self._dir = -1 if p.pa14 else 1  # shaft sense of a forward command
+        self._gear_step = self._dir * self._cmx  # cmd_num per command pulse (exact, int)
         self._wmax = p.max_speed_rpm * ENCODER_PULSES_PER_REV / 60.0  # enc/s
+        self._kp = p.kp_rad_s
+        self._elim = self._wmax / p.kp_rad_s  # droop at which the loop saturates, as follow()
         self._decel = self._wmax / (p.pc51 / 1000.0) if p.pc51 else math.inf
         self._limit_pps = min(pa13_filter_pps(p.pa13), p.max_input_pps)
         self._sign_form = pa13_form(p.pa13) == PA13_FORM_SIGN
+        self._negative = bool(p.pa13 & 0xF0)  # PA13 digit 2: negative logic
         self._alarm_enc = p.pc24 * ENCODER_PULSES_PER_REV
+        self._inp_limit = p.pa10 * self._cmx  # INP: |droop| × CDV ≤ PA10 × CMX
+        self._dt_ns: int | None = None  # no interval cached: the next advance() computes it
+        self._t = self._decay = 0.0
+        self._limit_dt = 0
+        self._written()
+
+    def _set_interval(self, dt_ns: int) -> None:
+        """Check dt_ns and cache what depends only on it and the parameters: the interval in
+        s, the loop's decay e^(−Kp·t) as follow() computes it, the AL.35 bound."""
+        if dt_ns <= 0:
+            raise DeviceError(f"{self._tag()}advance: dt_ns={dt_ns} must be > 0")
+        t = dt_ns * 1e-9
+        self._t = t
+        self._decay = math.exp(-self._kp * t)
+        self._limit_dt = self._limit_pps * dt_ns
+        self._dt_ns = dt_ns
 
     # ---- configuration ---------------------------------------------------------------
     @property
@@ -131,202 +156,160 @@ class MRJ4A:
             raise ParameterError(f"{self._tag()}{err}") from None
         self._derive()
 
-    def _tag(self) -> str:
-        return f"drive {self.name}: " if self.name else ""
-
-    # ---- state machine ---------------------------------------------------------------
-    @property
-    def state(self) -> DriveState:
-        return self._s.state
-
-    def _fire(self, event: DriveEvent) -> None:
-        nxt = TRANSITIONS.get((self._s.state, event))
-        if nxt is None:
-            raise StateError(
-                f"{self._tag()}event {event.value} not allowed in {self._s.state.value}"
-            )
-        if nxt is not _SERVO_ON:
-            self._follow_feedback()
-        self._s.state = nxt
-
-    def _settle(self) -> None:
-        """Apply the level-driven transitions the inputs call for (EM2, SON)."""
-        s, i = self._s, self._in
-        if s.state in (DriveState.READY, _SERVO_ON) and not i.em2:
-            self._fire(DriveEvent.EM2_OPEN)
-        elif s.state is DriveState.FORCED_STOP and i.em2:
-            self._fire(DriveEvent.EM2_CLOSE)
-        if s.state is DriveState.READY and i.son:
-            self._follow_feedback()  # servo-on locks the shaft where it is: droop 0
-            self._fire(DriveEvent.SERVO_ON)
-        elif s.state is _SERVO_ON and not i.son:
-            self._fire(DriveEvent.SERVO_OFF)
-
-    def _follow_feedback(self) -> None:
-        """Servo off (or CR): the command follows the feedback and the droop is cleared."""
-        s = self._s
-        s.cmd_base_enc = math.floor(s.position_f + 0.5)
-        s.cmd_num = 0
-
-    def _raise_alarm(self, code: int) -> None:
-        self._fire(DriveEvent.ALARM)
-        self._s.alarm = code
-
-    def set_inputs(
-        self,
-        *,
-        son: bool,
-        lsp: bool = True,
-        lsn: bool = True,
-        em2: bool = True,
-        res: bool = False,
-        cr: bool = False,
-    ) -> None:
-        """Input terminals for the coming interval. RES and CR act on their rising edge."""
-        i = self._in
-        res_edge, cr_edge = res and not i.res, cr and not i.cr
-        i.son, i.lsp, i.lsn, i.em2, i.res, i.cr = son, lsp, lsn, em2, res, cr
-        if self._s.state is _OFF:
-            return
-        if res_edge and self._s.state is DriveState.ALARM:
-            self._try_reset()
-        if cr_edge:
-            self._follow_feedback()
-        self._settle()
-
-    def reset(self) -> bool:
-        """Clear the alarm if its cause is gone (True); StateError if there is no alarm."""
-        if self._s.state is not DriveState.ALARM:
-            raise StateError(f"{self._tag()}reset: no alarm (state {self._s.state.value})")
-        cleared = self._try_reset()
-        self._settle()
-        return cleared
-
-    def _try_reset(self) -> bool:
-        s = self._s
-        if s.alarm == AL_COMMAND_FREQUENCY and s.over_frequency:
-            return False  # the input is still too fast
-        self._fire(DriveEvent.RESET)
-        s.alarm = None
-        return True
-
-    def power_off(self) -> None:
-        """Control power off: servo state lost, outputs off; the shaft keeps its position."""
-        self._fire(DriveEvent.POWER_OFF)
-        self._s.alarm = None
-
-    def power_on(self) -> None:
-        """Control power on: counters start at 0; SON etc. take effect from the inputs."""
-        self._fire(DriveEvent.POWER_ON)
-        s = self._s
-        s.cum_command_pls = 0
-        s.feedback_origin_enc = math.floor(s.position_f + 0.5)
-        self._settle()
-
-    def place_shaft(self, position_enc: int) -> None:
-        """Put the motor shaft at `position_enc` (where the machine stood when the cell was
-        built). Only with the servo off: a servo-on drive would see it as a jump."""
-        s = self._s
-        if s.state is _SERVO_ON:
-            raise StateError(f"{self._tag()}place_shaft: the servo is on")
-        s.position_f = float(position_enc)
-        s.speed_enc_s = 0.0
-        s.cmd_base_enc = position_enc
-        s.cmd_num = 0
-        s.feedback_origin_enc = position_enc
-
-    def set_blocked(self, blocked: bool) -> None:
-        """Fault: lock the shaft (a crash into a hard stop); the droop then grows to AL.52."""
-        self._s.blocked = blocked
-
     # ---- integration -----------------------------------------------------------------
     def advance(self, dt_ns: int, pp: LineSignal, np: LineSignal) -> None:
-        """Integrate one interval of dt_ns with what PP and NP carried over it."""
-        if dt_ns <= 0:
-            raise DeviceError(f"{self._tag()}advance: dt_ns={dt_ns} must be > 0")
+        """Integrate one interval of dt_ns with what PP and NP carried over it.
+
+        Shaped for speed (4 drives × 1000 scans per simulated second): the interval's
+        constants are cached (_set_interval); pulse + sign decoding (the cell's PA13), the
+        position loop with follow()'s unsaturated branch and the Z-phase test are inlined, the
+        rare cases (other PA13 forms, an open stroke end, servo off) are methods. Each inlined
+        expression is the one decode_lines(), follow() and z_window_hit() evaluate, in the
+        same order, so the result is bit-identical to calling them. It leaves the outputs in
+        _out, the very tuple in _rest too when servo-locked at rest (see _written)."""
+        if dt_ns != self._dt_ns:  # a new interval length (the cached one is always valid)
+            self._set_interval(dt_ns)
         s = self._s
         s.last_dt_ns = dt_ns
-        s.last_net_pls = 0
-        p0 = s.position_f
-        quiet = not (pp.pulses or np.pulses) and pp.level == s.pp_level and np.level == s.np_level
-        if quiet:  # nothing arrived: no count in any form, no AL.35
-            fwd = rev = 0
+        pulses = pp.pulses
+        if not (pulses or np.pulses) and pp.level == s.pp_level and np.level == s.np_level:
+            # Nothing arrived: no count in any form, no AL.35.
+            if self._out is self._rest:
+                return  # still servo-locked at rest, and nothing written since: no change
+            self._out = None
             s.over_frequency = False
+            p0 = s.position_f
             if (
                 s.state is _SERVO_ON
                 and s.speed_enc_s == 0.0
                 and p0 == s.cmd_base_enc + s.cmd_num // self._cdv
             ):  # servo-locked at rest: only OP can be on (sitting on a Z-phase)
+                s.last_net_pls = 0
                 s.op = p0 % ENCODER_PULSES_PER_REV < Z_PHASE_WIDTH_ENC
+                self._rest = self.outputs()  # kept (_out is _rest) until something is written
                 return
+            net = 0
         else:
-            fwd, rev = decode_lines(self._p.pa13, s.pp_level, s.np_level, pp, np)
-            s.pp_level, s.np_level = pp.level, np.level
-            line_pls = pp.pulses if self._sign_form else max(pp.pulses, np.pulses)
-            # AL.35: the line's frequency beyond the PA13 filter or the input's limit (HW).
-            s.over_frequency = line_pls * 1_000_000_000 > self._limit_pps * dt_ns
-            if s.over_frequency and s.state is _SERVO_ON:
-                self._raise_alarm(AL_COMMAND_FREQUENCY)
-        t = dt_ns * 1e-9
-        if s.state is _SERVO_ON:
-            p1, turn_pos = self._run_loop(fwd, rev, t, p0)
-        else:
-            p1, turn_pos = coast(s, t, p0, self._decel), p0
-            self._follow_feedback()
-        lo, hi = (p0, p1) if p0 <= p1 else (p1, p0)
-        if turn_pos < lo:
-            lo = turn_pos
-        elif turn_pos > hi:
-            hi = turn_pos
-        s.op = s.state is not _OFF and z_window_hit(lo, hi)
-
-    def _run_loop(self, fwd: int, rev: int, t: float, p0: float) -> tuple[float, float]:
-        """Servo on: accept the command pulses, move the shaft; returns (position, the
-        position where the shaft reversed within the interval, else p0)."""
-        s, i, d, cdv = self._s, self._in, self._dir, self._cdv
-        if not i.lsp:  # stroke end: pulses toward it are ignored (HW LSP/LSN)
-            fwd = 0
-        if not i.lsn:
-            rev = 0
-        net = fwd - rev
-        c0 = s.cmd_base_enc + s.cmd_num // cdv
-        c1 = c0
-        if net:
+            self._out = None
+            if self._sign_form:  # PA13 pulse + sign: decode_lines() inlined
+                count = pulses
+                if pp.level != s.pp_level:  # a rest-level change: an edge, in its logic
+                    s.pp_level = pp.level
+                    if pp.level != self._negative:
+                        count += 1
+                net = count if np.level != self._negative else -count  # NP ON = fwd (R)
+                s.np_level = np.level
+                # AL.35: the line's frequency beyond the PA13 filter or the input's limit (HW)
+                if pulses * 1_000_000_000 > self._limit_dt:
+                    s.over_frequency = True
+                    if s.state is _SERVO_ON:
+                        self._raise_alarm(AL_COMMAND_FREQUENCY)
+                else:
+                    s.over_frequency = False
+            else:
+                net = self._decode_other(pp, np)
+            p0 = s.position_f
+        if s.state is not _SERVO_ON:
+            self._coast(p0)
+            return
+        # Servo on: accept the command pulses (exact: the gear's remainder stays in cmd_num).
+        i = self._in
+        if i.lsp and i.lsn:
             s.last_net_pls = net
-            s.cum_command_pls += net
-            s.cmd_num += d * net * self._cmx  # exact: the gear's remainder stays in cmd_num
-            c1 = s.cmd_base_enc + s.cmd_num // cdv
-        e0 = c0 - p0
-        if (not i.lsp and d * e0 > 0) or (not i.lsn and d * e0 < 0):
-            self._follow_feedback()  # sudden stop at a stroke end: droop dropped
-            c0 = c1 = s.cmd_base_enc
+            c0 = c1 = s.cmd_base_enc + s.cmd_num // self._cdv
+            if net:
+                s.cum_command_pls += net
+                s.cmd_num += net * self._gear_step
+                c1 = s.cmd_base_enc + s.cmd_num // self._cdv
             e0 = c0 - p0
-        turn = -1.0
-        if s.blocked:
-            p1 = p0
-            s.speed_enc_s = 0.0
-        elif e0 == 0.0 and c1 == c0:
-            p1 = p0  # at rest: nothing to integrate
-            s.speed_enc_s = 0.0
         else:
-            v = (c1 - c0) / t
-            e1, speed, turn = follow(e0, v, t, self._p.kp_rad_s, self._wmax)
+            c0, c1, e0 = self._accept_at_stroke_end(net, p0)
+        # The position loop moves the shaft; turn: the time in the interval where the shaft
+        # reversed, else -1.
+        if s.blocked or (e0 == 0.0 and c1 == c0):
+            p1 = p0  # locked, or at rest: nothing to integrate
+            speed, turn = 0.0, -1.0
+        else:
+            v = (c1 - c0) / self._t
+            ess = v / self._kp
+            if abs(e0) <= self._elim and e0 * ess >= 0 and abs(ess) <= self._elim:
+                e1 = ess + (e0 - ess) * self._decay  # follow(): unsaturated, no reversal
+                speed = self._kp * e1
+                turn = -1.0
+            else:
+                e1, speed, turn = follow(e0, v, self._t, self._kp, self._wmax)
             p1 = c1 - e1
             if c1 == c0 and (abs(e1) < _REST_SNAP_ENC or p1 == p0):
                 p1, speed = float(c1), 0.0  # settled (float resolution): rest exactly
-            s.speed_enc_s = speed
-            if turn >= 0.0:
-                turn = c0 + v * turn  # droop is 0 where the shaft reverses
+        s.speed_enc_s = speed
         s.position_f = p1
+        # OP: a Z-phase window touched by the span swept, [p0, p1] and where it reversed
+        # (z_window_hit(lo, hi) inlined).
+        if turn >= 0.0:
+            lo, hi = (p0, p1) if p0 <= p1 else (p1, p0)
+            turn_pos = c0 + v * turn  # droop is 0 where the shaft reverses
+            if turn_pos < lo:
+                lo = turn_pos
+            elif turn_pos > hi:
+                hi = turn_pos
+            s.op = op = floor(hi / _N) * _N + Z_PHASE_WIDTH_ENC > lo
+        elif p0 <= p1:
+            s.op = op = floor(p1 / _N) * _N + Z_PHASE_WIDTH_ENC > p0
+        else:
+            s.op = op = floor(p0 / _N) * _N + Z_PHASE_WIDTH_ENC > p1
         if abs(c1 - p1) > self._alarm_enc:  # AL.52 error excessive (HW)
-            self._raise_alarm(AL_ERROR_EXCESSIVE)
-        return p1, (turn if turn >= 0.0 else p0)
+            self._raise_alarm(AL_ERROR_EXCESSIVE)  # (which drops _out)
+            return
+        # Still servo on, the command at c1: the outputs as outputs() would work them out.
+        inp = abs(c1 - floor(p1 + 0.5)) * self._cdv <= self._inp_limit
+        self._out = (op, inp, s.alarm is None, True)
+
+    def _decode_other(self, pp: LineSignal, np: LineSignal) -> int:
+        """advance() for the PA13 forms other than pulse + sign: the net command count, with
+        pulses toward an open stroke end dropped per line; updates levels and AL.35."""
+        s = self._s
+        fwd, rev = decode_lines(self._p.pa13, s.pp_level, s.np_level, pp, np)
+        s.pp_level, s.np_level = pp.level, np.level
+        # AL.35: the line's frequency beyond the PA13 filter or the input's limit (HW).
+        s.over_frequency = max(pp.pulses, np.pulses) * 1_000_000_000 > self._limit_dt
+        if s.over_frequency and s.state is _SERVO_ON:
+            self._raise_alarm(AL_COMMAND_FREQUENCY)
+        if not self._in.lsp:  # stroke end: pulses toward it are ignored (HW LSP/LSN)
+            fwd = 0
+        if not self._in.lsn:
+            rev = 0
+        return fwd - rev
+
+    def _coast(self, p0: float) -> None:
+        """The rest of advance() with the servo off: coast to a stop, the command follows."""
+        s = self._s
+        s.last_net_pls = 0
+        p1 = coast(s, self._t, p0, self._decel)
+        self._follow_feedback()  # (which drops _out)
+        lo, hi = (p0, p1) if p0 <= p1 else (p1, p0)
+        s.op = s.state is not _OFF and z_window_hit(lo, hi)
 
     # ---- outputs -----------------------------------------------------------------------
+    def outputs(self) -> tuple[bool, bool, bool, bool]:
+        """(OP, INP, ALM, RD): exactly what the properties op, inp, alm and rd return, in one
+        call for the cell's per-scan input refresh. Usually the tuple advance() left; worked
+        out (and kept) only after something else wrote the drive (_written)."""
+        out = self._out
+        if out is None:
+            s = self._s
+            if s.state is _SERVO_ON:
+                droop = s.cmd_base_enc + s.cmd_num // self._cdv - floor(s.position_f + 0.5)
+                inp = abs(droop) * self._cdv <= self._inp_limit
+                out = (s.op, inp, s.alarm is None, True)
+            else:
+                out = (s.op, False, s.state is not _OFF and s.alarm is None, False)
+            self._out = out
+        return out
+
     @property
     def position_enc(self) -> int:
         """Shaft position, encoder pulses since the model was built (not wrapped)."""
-        return math.floor(self._s.position_f + 0.5)
+        return floor(self._s.position_f + 0.5)
 
     @property
     def position_continuous_enc(self) -> float:
@@ -351,12 +334,15 @@ class MRJ4A:
     @property
     def inp(self) -> bool:
         """|droop| ≤ PA10 command pulses (compared exactly in encoder pulses), servo on.
-        (Spelled out rather than through droop_enc: the cell reads it every scan.)"""
+        (outputs()[1]; read from advance()'s tuple when there is one: cheaper.)"""
+        out = self._out
+        if out is not None:
+            return out[1]
         s = self._s
         if s.state is not _SERVO_ON:
             return False
-        droop = s.cmd_base_enc + s.cmd_num // self._cdv - math.floor(s.position_f + 0.5)
-        return abs(droop) * self._cdv <= self._p.pa10 * self._cmx
+        droop = s.cmd_base_enc + s.cmd_num // self._cdv - floor(s.position_f + 0.5)
+        return abs(droop) * self._cdv <= self._inp_limit
 
     @property
     def zsp(self) -> bool:
@@ -366,7 +352,11 @@ class MRJ4A:
     @property
     def alm(self) -> bool:
         """The ALM output as wired: ON = no alarm (normally closed; OFF also when unpowered)."""
-        return self._s.state is not _OFF and self._s.alarm is None
+        out = self._out
+        if out is not None:
+            return out[2]
+        s = self._s
+        return s.state is not _OFF and s.alarm is None
 
     @property
     def op(self) -> bool:

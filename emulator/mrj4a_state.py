@@ -1,17 +1,20 @@
-"""MR-J4-A state as plain data: the state machine's table, the input terminals, the running
-core that snapshot() saves (and its conversion to and from plain data), and the monitor items.
+"""MR-J4-A state: the state machine (its table, and DriveStateMachine, MRJ4A's base class that
+fires it), the input terminals, the running core that snapshot() saves (and its conversion to
+and from plain data), and the monitor items.
 
-The transitions are data (docs/drive.md "State machine" shows the same table); MRJ4A fires
-events through it, so an event absent from the table raises StateError there.
+The transitions are data (docs/drive.md "State machine" shows the same table); DriveStateMachine
+(MRJ4A's base) fires events through it, so an event absent from the table raises StateError.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields
 from enum import Enum
 from typing import Any
 
-from emulator.mrj4a_params import DriveParams
+from emulator.errors import StateError
+from emulator.mrj4a_params import AL_COMMAND_FREQUENCY, DriveParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,3 +123,162 @@ def parse_snapshot(data: dict[str, Any]) -> tuple[DriveParams, DriveInputs, Driv
     if set(data["core"]) != names:
         raise KeyError(sorted(set(data["core"]) ^ names))
     return params, inputs, core
+
+
+class DriveStateMachine:
+    """The level- and edge-driven part of MRJ4A (its base class): input terminals, servo on/off,
+    EM2, alarms, reset and control power (fired through TRANSITIONS), place_shaft, the blocked
+    fault, and the command step at an open stroke end (the rare case of advance()). Kept apart
+    from the per-interval integration in mrj4a.py, which it shares `_s`, `_in`, `name` and
+    the gear (set by MRJ4A._derive) with.
+
+    MRJ4A.advance() keeps two caches here: `_out`, the outputs() tuple (None: work it out),
+    and `_rest`, the same tuple object while the shaft is servo-locked at rest (so `_out is
+    _rest` says "at rest, nothing written since"). Every method that writes the core, the
+    inputs or the parameters (other than advance) calls _written()."""
+
+    name: str
+    _s: DriveCore
+    _in: DriveInputs
+    _out: tuple[bool, bool, bool, bool] | None
+    _rest: object = object()  # never an outputs() tuple until advance() finds it at rest
+    _cdv: int
+    _gear_step: int
+    _dir: int
+
+    def _written(self) -> None:
+        """Something other than advance() writes the drive: drop advance()'s caches."""
+        self._out = None
+
+    def _tag(self) -> str:
+        return f"drive {self.name}: " if self.name else ""
+
+    @property
+    def state(self) -> DriveState:
+        return self._s.state
+
+    def _fire(self, event: DriveEvent) -> None:
+        self._written()
+        nxt = TRANSITIONS.get((self._s.state, event))
+        if nxt is None:
+            raise StateError(
+                f"{self._tag()}event {event.value} not allowed in {self._s.state.value}"
+            )
+        if nxt is not _S.SERVO_ON:
+            self._follow_feedback()
+        self._s.state = nxt
+
+    def _settle(self) -> None:
+        """Apply the level-driven transitions the inputs call for (EM2, SON)."""
+        s, i = self._s, self._in
+        if s.state in (_S.READY, _S.SERVO_ON) and not i.em2:
+            self._fire(_E.EM2_OPEN)
+        elif s.state is _S.FORCED_STOP and i.em2:
+            self._fire(_E.EM2_CLOSE)
+        if s.state is _S.READY and i.son:
+            self._follow_feedback()  # servo-on locks the shaft where it is: droop 0
+            self._fire(_E.SERVO_ON)
+        elif s.state is _S.SERVO_ON and not i.son:
+            self._fire(_E.SERVO_OFF)
+
+    def _follow_feedback(self) -> None:
+        """Servo off (or CR): the command follows the feedback and the droop is cleared."""
+        self._written()
+        s = self._s
+        s.cmd_base_enc = math.floor(s.position_f + 0.5)
+        s.cmd_num = 0
+
+    def _raise_alarm(self, code: int) -> None:
+        self._fire(_E.ALARM)
+        self._s.alarm = code
+
+    def set_inputs(
+        self,
+        *,
+        son: bool,
+        lsp: bool = True,
+        lsn: bool = True,
+        em2: bool = True,
+        res: bool = False,
+        cr: bool = False,
+    ) -> None:
+        """Input terminals for the coming interval. RES and CR act on their rising edge."""
+        self._written()
+        i = self._in
+        res_edge, cr_edge = res and not i.res, cr and not i.cr
+        i.son, i.lsp, i.lsn, i.em2, i.res, i.cr = son, lsp, lsn, em2, res, cr
+        if self._s.state is _S.OFF:
+            return
+        if res_edge and self._s.state is _S.ALARM:
+            self._try_reset()
+        if cr_edge:
+            self._follow_feedback()
+        self._settle()
+
+    def reset(self) -> bool:
+        """Clear the alarm if its cause is gone (True); StateError if there is no alarm."""
+        if self._s.state is not _S.ALARM:
+            raise StateError(f"{self._tag()}reset: no alarm (state {self._s.state.value})")
+        cleared = self._try_reset()
+        self._settle()
+        return cleared
+
+    def _try_reset(self) -> bool:
+        s = self._s
+        if s.alarm == AL_COMMAND_FREQUENCY and s.over_frequency:
+            return False  # the input is still too fast
+        self._fire(_E.RESET)
+        s.alarm = None
+        return True
+
+    def power_off(self) -> None:
+        """Control power off: servo state lost, outputs off; the shaft keeps its position."""
+        self._fire(_E.POWER_OFF)
+        self._s.alarm = None
+
+    def power_on(self) -> None:
+        """Control power on: counters start at 0; SON etc. take effect from the inputs."""
+        self._fire(_E.POWER_ON)
+        s = self._s
+        s.cum_command_pls = 0
+        s.feedback_origin_enc = math.floor(s.position_f + 0.5)
+        self._settle()
+
+    def place_shaft(self, position_enc: int) -> None:
+        """Put the motor shaft at `position_enc` (where the machine stood when the cell was
+        built). Only with the servo off: a servo-on drive would see it as a jump."""
+        s = self._s
+        if s.state is _S.SERVO_ON:
+            raise StateError(f"{self._tag()}place_shaft: the servo is on")
+        self._written()
+        s.position_f = float(position_enc)
+        s.speed_enc_s = 0.0
+        s.cmd_base_enc = position_enc
+        s.cmd_num = 0
+        s.feedback_origin_enc = position_enc
+
+    def set_blocked(self, blocked: bool) -> None:
+        """Fault: lock the shaft (a crash into a hard stop); the droop then grows to AL.52."""
+        self._written()
+        self._s.blocked = blocked
+
+    def _accept_at_stroke_end(self, net: int, p0: float) -> tuple[int, int, float]:
+        """advance()'s command step with LSP or LSN open (HW LSP/LSN): pulses toward the open
+        end are ignored, and a droop toward it is dropped (sudden stop). Returns the command
+        before and after, and the droop at the start (c0, c1, e0)."""
+        s, i = self._s, self._in
+        if (net > 0 and not i.lsp) or (net < 0 and not i.lsn):
+            net = 0
+        s.last_net_pls = net
+        c0 = c1 = s.cmd_base_enc + s.cmd_num // self._cdv
+        if net:
+            s.cum_command_pls += net
+            s.cmd_num += net * self._gear_step
+            c1 = s.cmd_base_enc + s.cmd_num // self._cdv
+        e0 = c0 - p0
+        d = self._dir
+        if (not i.lsp and d * e0 > 0) or (not i.lsn and d * e0 < 0):
+            self._follow_feedback()  # sudden stop at a stroke end: droop dropped
+            c0 = c1 = s.cmd_base_enc
+            e0 = c0 - p0
+        return c0, c1, e0

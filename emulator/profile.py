@@ -22,6 +22,7 @@ that is lower), and a move too short to reach its speed becomes a triangle.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
 from math import ceil, isqrt, lcm
@@ -40,18 +41,26 @@ FOREVER_NS = 1 << 62  # end time of an open-ended segment (about 146 years of vi
 _PEAK_FRACTION_BITS = 16
 
 # LineSignal is frozen (slow to build) and a steady speed repeats its counts: reuse them.
-_LINES: dict[int, LineSignal] = {0: IDLE}
 _LINES_CACHED = 4096
 
 
-def pulse_line(pulses: int) -> LineSignal:
-    """A pulse line (rests OFF) that carried `pulses` pulses; shared instances."""
-    line = _LINES.get(pulses)
-    if line is None:
+class _Lines(dict[int, LineSignal]):
+    """Pulse count -> shared LineSignal; a count not seen yet is built (and kept, up to
+    _LINES_CACHED of them) by `__missing__`."""
+
+    def __missing__(self, pulses: int) -> LineSignal:
         line = LineSignal(pulses=pulses)
-        if len(_LINES) < _LINES_CACHED:
-            _LINES[pulses] = line
-    return line
+        if len(self) < _LINES_CACHED:
+            self[pulses] = line
+        return line
+
+
+_LINES = _Lines({0: IDLE})
+
+# pulse_line(pulses): a pulse line (rests OFF) that carried `pulses` pulses; shared instances.
+# The dict's own __getitem__, so a count already seen costs no Python frame (every output
+# asks for one every scan).
+pulse_line: Callable[[int], LineSignal] = _LINES.__getitem__
 
 
 # (end_ns, a, b, c, k): position_pls(t) = (a + b*t + c*t*t) // k for t < end_ns
@@ -271,22 +280,25 @@ class PulseProfile:
     # ---- time ----
     def advance(self, dt_ns: int) -> int:
         """Pulses completed over the next `dt_ns` nanoseconds."""
+        # (runs for every busy output every scan: the segment change is the rare branch, and a
+        # cruise, c == 0, skips the square term; the floor is the same exact integer)
         if not self.busy:
             return 0
         t = self.t_ns + dt_ns
-        segments = self.segments
-        i = self.index
-        seg = segments[i]
-        while t >= seg[0]:
-            i += 1
-            seg = segments[i]
-        _, a, b, c, k = seg
-        position = (a + t * (b + t * c)) // k
+        end, a, b, c, k = self.segments[self.index]
+        if t >= end:
+            segments = self.segments
+            i = self.index + 1
+            end, a, b, c, k = segments[i]
+            while t >= end:
+                i += 1
+                end, a, b, c, k = segments[i]
+            self.index = i
+        position = (a + t * (b + t * c)) // k if c else (a + t * b) // k
         n = position - self.done_pls
-        self.index = i
         self.t_ns = t
         self.done_pls = position
-        if b == 0 and c == 0:  # the final, constant segment: motion is over
+        if not b and not c:  # the final, constant segment: motion is over
             self.busy = False
         return n
 

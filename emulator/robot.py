@@ -143,8 +143,6 @@ class Robot:
         self.axes = axes
         self.switch_layout = switches if switches is not None else SwitchLayout.default(axes)
         self._s = RobotState()
-        self._switch_key: tuple[int, ...] | None = None
-        self._switch_cache: dict[str, SwitchStates] = {}
         # Every switch point and hard stop in shaft units (encoder pulses), computed once:
         # the cell asks for the switches every scan, and comparing integers is cheap.
         self._enc_points = tuple(
@@ -157,16 +155,43 @@ class Robot:
                 strict=True,
             )
         )  # fmt: skip
+        # Per axis, the whole encoder positions at which a switch or the hard-stop test may
+        # change (between c − 1 and c): a shaft that stays inside its band [lo, hi) of these
+        # cuts changes no switch and cannot crash, so set_motor_positions() is a range test
+        # (it runs every scan) and the states are recomputed only when a band is left.
+        self._cuts = tuple(_cuts(p) for p in self._enc_points)
+        self._bands: tuple[int | float, ...] = ()
+        self.switch_states: tuple[SwitchStates, SwitchStates, SwitchStates, SwitchStates]
+        """x, y, z, w switch states for the current shaft positions (the cell reads them
+        every scan); `switches()` is the same by axis name."""
+        self._rebase()
 
     # ---- transmissions -----------------------------------------------------------------
     def set_motor_positions(self, x_enc: int, y_enc: int, z_enc: int, w_enc: int) -> None:
         """New shaft positions (encoder pulses). A joint past its travel sits at the hard
         stop: it is clamped there and the axis is flagged as crashed (latched)."""
         self._s.motor_enc = [x_enc, y_enc, z_enc, w_enc]
-        for k, enc in enumerate(self._s.motor_enc):
+        b = self._bands
+        if not (
+            b and b[0] <= x_enc < b[1] and b[2] <= y_enc < b[3] and b[4] <= z_enc < b[5]
+            and b[6] <= w_enc < b[7]
+        ):  # fmt: skip
+            self._rebase()
+
+    def _rebase(self) -> None:
+        """Switch states, crash flags and bands for the current shaft positions."""
+        s = self._s
+        states, bands = [], []
+        for k, enc in enumerate(s.motor_enc):
             p = self._enc_points[k]
             if not p[4] <= enc <= p[5]:
-                self._s.crashed[k] = True
+                s.crashed[k] = True
+            states.append(_STATES[(p[0] <= enc <= p[1], enc < p[2], enc > p[3])])
+            cuts = self._cuts[k]
+            bands.append(max((c for c in cuts if c <= enc), default=-math.inf))
+            bands.append(min((c for c in cuts if c > enc), default=math.inf))
+        self.switch_states = (states[0], states[1], states[2], states[3])
+        self._bands = tuple(bands)
 
     def _raw_joint_units(self) -> tuple[float, float, float, float]:
         """Joints in mm / degrees straight from the shafts (unclamped)."""
@@ -205,6 +230,7 @@ class Robot:
 
     def clear_crash(self) -> None:
         self._s.crashed = [False] * 4
+        self._bands = ()  # an axis still beyond its stop is flagged again at the next move
 
     # ---- tool point --------------------------------------------------------------------
     def tool_point_mm(self) -> tuple[float, float, float]:
@@ -226,20 +252,8 @@ class Robot:
 
     # ---- switches ----------------------------------------------------------------------
     def switches(self) -> dict[str, SwitchStates]:
-        """DOG and limit switch states per axis, from the (unclamped) joint positions.
-        Cached while the shafts stand still (the cell asks every scan)."""
-        key = tuple(self._s.motor_enc)
-        if key == self._switch_key:
-            return self._switch_cache
-        self._switch_key = key
-        self._switch_cache = self._compute_switches()
-        return self._switch_cache
-
-    def _compute_switches(self) -> dict[str, SwitchStates]:
-        out = {}
-        for name, enc, p in zip(AXIS_NAMES, self._s.motor_enc, self._enc_points, strict=True):
-            out[name] = _STATES[(p[0] <= enc <= p[1], enc < p[2], enc > p[3])]
-        return out
+        """DOG and limit switch states per axis, from the (unclamped) joint positions."""
+        return dict(zip(AXIS_NAMES, self.switch_states, strict=True))
 
     # ---- gripper -----------------------------------------------------------------------
     @property
@@ -285,6 +299,22 @@ class Robot:
         self._s = RobotState(
             list(state.motor_enc), list(state.crashed), state.gripper_closed, state.held_box
         )
+        self._rebase()
+
+
+def _cuts(points: tuple[float, ...]) -> tuple[int, ...]:
+    """The whole positions c where a test on (dog_min, dog_max, limit_min, limit_max,
+    hard_min, hard_max) can differ between c − 1 and c: dog_min ≤ e ≤ dog_max,
+    e < limit_min, e > limit_max, hard_min ≤ e ≤ hard_max, for whole e."""
+    dog_min, dog_max, lim_min, lim_max, hard_min, hard_max = points
+    lower = (dog_min, lim_min, hard_min)  # tests true from ceil(p) up (or below it)
+    upper = (dog_max, lim_max, hard_max)  # tests true up to floor(p)
+    return tuple(
+        sorted(
+            {math.ceil(p) for p in lower if math.isfinite(p)}
+            | {math.floor(p) + 1 for p in upper if math.isfinite(p)}
+        )
+    )
 
 
 def _enc_per_joint_unit(axes: Axes) -> tuple[float, float, float, float]:

@@ -6,10 +6,12 @@ the ≥20× real-time target at a 1 ms scan needs (see benchmarks/bench_plc_scan
 
 The ladder's result register is the local `a`; LD-started blocks live in `b0, b1, ...` and the
 MPS stack in `p0..p10`, all resolved at compile time (il.py has checked the structure), so the
-generated code has no run-time stack. Every instruction executes every scan: there are no
-jumps, which is what makes "the positioning port is called every scan" hold by construction.
-Word devices hold unsigned 16-bit values; signed reads are `(w ^ 0x8000) - 0x8000` and 32-bit
-pairs are low word first (HARDWARE.md, M).
+generated code has no run-time stack and no loops: the program runs top to bottom once per
+scan. Contact chains short-circuit, consecutive outputs share one `if a:`, and an idle
+positioning instruction skips its port call by the IdleAwarePort rule (compiler_expr.Emitter,
+docs/il.md "How a program runs"); none of these changes a result. Word devices hold unsigned
+16-bit values; signed reads are `(w ^ 0x8000) - 0x8000` and 32-bit pairs are low word first
+(HARDWARE.md, M).
 """
 
 from __future__ import annotations
@@ -18,12 +20,13 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from emulator.plc.compiler_ops import Emitter, emit_applied
+from emulator.plc.compiler_expr import Emitter
+from emulator.plc.compiler_ops import emit_applied
 from emulator.plc.devices import DeviceMemory
 from emulator.plc.il import Program
 from emulator.plc.il_spec import Group
-from emulator.plc.ports import PositioningPort, SpecialUnit
-from emulator.plc.runtime import BITS_TO_DIGITS, DIGITS_TO_BITS, ScanState
+from emulator.plc.ports import IdleAwarePort, PositioningPort, SpecialUnit
+from emulator.plc.runtime import BITS_TO_DIGITS, DIGITS_TO_BITS, NEVER_IDLE, ScanState
 
 ScanFunction = Callable[[int], None]
 
@@ -68,6 +71,7 @@ class CompiledProgram:
             k=self.constants,
             kb=BITS_TO_DIGITS,
             bk=DIGITS_TO_BITS,
+            pe=positioning if isinstance(positioning, IdleAwarePort) else NEVER_IDLE,
             **tables,
         )
         return fn
@@ -117,12 +121,13 @@ def compile_program(program: Program) -> CompiledProgram:
         elif g is Group.OUTPUT:
             after_out = True
             emit_applied(em, inst)
-    fixed = ("e", "tf", "tr", "k", "kb", "bk")  # kb/bk: KnM packing tables (runtime.py)
+    # kb/bk: KnM packing tables (runtime.py); pe: the port for the inlined idle check
+    fixed = ("e", "tf", "tr", "k", "kb", "bk", "pe")
     header = "def _make(*, " + ", ".join((*_TABLES, *fixed, "h")) + "):\n"
     binds = "".join(f"    h{i} = h[{i}]\n" for i in range(len(em.helpers)))
     params = ", ".join(f"{n}={n}" for n in (*_TABLES, *fixed))
     params += "".join(f", h{i}=h{i}" for i in range(len(em.helpers)))
-    body = "\n".join("        " + ln for ln in em.lines) or "        pass"
+    body = "\n".join("        " + ln for ln in em.finish()) or "        pass"
     source = (
         header
         + binds

@@ -12,14 +12,26 @@ from array import array
 from collections.abc import Mapping
 from typing import Any
 
+from emulator.plc.compiler_expr import (
+    BIT_TABLE,
+    WORD_TABLE,
+    Emitter,
+    bit,
+    read,
+    read_raw16,
+    store,
+)
 from emulator.plc.devices import C32_FIRST, DeviceMemory, DeviceRef
 from emulator.plc.il import Instruction
 from emulator.plc.il_spec import POSITIONING, Operand
 from emulator.plc.ports import PositioningPort, SpecialUnit
-from emulator.plc.runtime import OperationError, PositioningCall, UnitTransfer
-
-_BIT_TABLE = {"X": "x", "Y": "y", "M": "m", "S": "s", "TS": "ts", "CS": "cs"}
-_WORD_TABLE = {"D": "d", "R": "r", "TN": "tn"}
+from emulator.plc.runtime import (
+    M_ABNORMAL,
+    M_COMPLETE,
+    OperationError,
+    PositioningCall,
+    UnitTransfer,
+)
 
 MS_NS = 1_000_000
 M_ZERO, M_BORROW, M_CARRY = 8020, 8021, 8022  # arithmetic flags (FX3U manual, ADD/SUB)
@@ -42,124 +54,6 @@ def timer_resolution_ns(index: int) -> int:
 
 def timer_retentive(index: int) -> bool:
     return 246 <= index <= 255
-
-
-class Emitter:
-    """Collects generated lines, edge-memory slots, helper objects and constants."""
-
-    def __init__(self) -> None:
-        self.lines: list[str] = []
-        self.edges = 0
-        self.helpers: list[tuple[str, dict[str, Any]]] = []
-        self.constants: list[Any] = []
-
-    def line(self, text: str, indent: int = 0) -> None:
-        self.lines.append("    " * indent + text)
-
-    def comment(self, inst: Instruction) -> None:
-        ops = " ".join(o.text for o in inst.operands)
-        self.line(f"# {inst.line}: {inst.mnemonic} {ops}".rstrip())
-
-    def edge(self) -> int:
-        self.edges += 1
-        return self.edges - 1
-
-    def helper(self, kind: str, **args: Any) -> str:
-        self.helpers.append((kind, args))
-        return f"h{len(self.helpers) - 1}"
-
-    def const(self, value: Any) -> str:
-        self.constants.append(value)
-        return f"k[{len(self.constants) - 1}]"
-
-    # ---- contacts ----
-    def contact(self, inst: Instruction, how: str) -> None:
-        name = inst.base
-        lead = "LD" if name.startswith("LD") else "AND" if name.startswith("AN") else "OR"
-        rest = name[len(lead) :] if name.startswith(lead) else name[2:]  # ANI -> "I"
-        if rest[:1] in ("=", "<", ">"):
-            s1, s2 = (read(o, inst.wide) for o in inst.operands)
-            op = {"=": "==", "<>": "!="}.get(rest, rest)
-            self._combine(how, f"({s1} {op} {s2})")
-            return
-        dev = bit(inst.operands[0])
-        if rest == "":
-            self._combine(how, dev)
-        elif rest == "I":
-            self._combine(how, f"({dev} ^ 1)")
-        else:
-            k = self.edge()
-            edge = f"v & (e[{k}] ^ 1)" if rest == "P" else f"e[{k}] & (v ^ 1)"
-            target = {"=": "a = ", "&": "a = a & ", "|": "a = a | "}[how]
-            self.line(f"v = {dev}; {target}{edge}; e[{k}] = v")
-
-    def _combine(self, how: str, expr: str) -> None:
-        self.line({"=": f"a = {expr}", "&": f"a = a & {expr}", "|": f"a = a | {expr}"}[how])
-
-
-# ---- operand expressions ----------------------------------------------------------------------
-def bit(op: Operand) -> str:
-    return f"{_BIT_TABLE[op.kind]}[{op.value}]"
-
-
-def _digit_bits(op: Operand) -> str:
-    """The bytearray slice of a KnX/KnY/KnM/KnS operand's 4n bits, head first."""
-    return f"{_BIT_TABLE[op.bit_kind]}[{op.value}:{op.value + op.bit_count}]"
-
-
-def _digit_value(op: Operand) -> str:
-    # head = bit 0: reverse the slice so the head is the last binary digit; `kb` maps each
-    # 0/1 byte to b"0"/b"1" (runtime.BITS_TO_DIGITS), so int(..., 2) packs 4n bits at once
-    return f"int({_digit_bits(op)}[::-1].translate(kb), 2)"
-
-
-def read(op: Operand, wide: bool) -> str:
-    """Signed value of a source operand (16- or 32-bit)."""
-    if op.is_const:
-        return repr(op.value)
-    if op.is_digits:
-        if op.digits == (8 if wide else 4):  # the head + 15 (+ 31) bit is the sign bit
-            sign = 2147483648 if wide else 32768
-            return f"(({_digit_value(op)} ^ {sign}) - {sign})"
-        return _digit_value(op)  # K1-K3 (K1-K7 in 32 bits): the upper bits read as 0 (manual)
-    if op.kind == "CN":
-        if op.value >= C32_FIRST:
-            return f"c32[{op.value - C32_FIRST}]"
-        return f"((cn16[{op.value}] ^ 32768) - 32768)"
-    t, i = _WORD_TABLE[op.kind], op.value
-    if wide:
-        return f"((({t}[{i}] | ({t}[{i + 1}] << 16)) ^ 2147483648) - 2147483648)"
-    return f"(({t}[{i}] ^ 32768) - 32768)"
-
-
-def read_raw16(op: Operand) -> str:
-    """Unsigned 16-bit value (for plain copies, which need no sign)."""
-    if op.is_const:
-        return repr(op.value & 0xFFFF)
-    if op.is_digits:
-        return _digit_value(op)  # n <= 4 in a 16-bit operation: already 0..65535
-    if op.kind == "CN":
-        return f"cn16[{op.value}]"
-    return f"{_WORD_TABLE[op.kind]}[{op.value}]"
-
-
-def store(op: Operand, var: str, wide: bool) -> list[str]:
-    """Statements that store the int in `var` (any magnitude) into op, wrapping as the PLC."""
-    if op.is_digits:
-        # only the low 4n bits reach the bit devices (head = bit 0); `bk` maps b"0"/b"1" to
-        # 0/1 bytes (runtime.DIGITS_TO_BITS)
-        nb = op.bit_count
-        text = f'f"{{{var} & {(1 << nb) - 1}:0{nb}b}}"'
-        return [f"{_digit_bits(op)} = {text}[::-1].encode().translate(bk)"]
-    if op.kind == "CN":
-        if op.value >= C32_FIRST:
-            j = op.value - C32_FIRST
-            return [f"c32[{j}] = (({var} & 4294967295) ^ 2147483648) - 2147483648"]
-        return [f"cn16[{op.value}] = {var} & 65535"]
-    t, i = _WORD_TABLE[op.kind], op.value
-    if wide:
-        return [f"{t}[{i}] = {var} & 65535", f"{t}[{i + 1}] = ({var} >> 16) & 65535"]
-    return [f"{t}[{i}] = {var} & 65535"]
 
 
 # ---- outputs and applied instructions ----------------------------------------------------------
@@ -187,9 +81,7 @@ def emit_applied(em: Emitter, inst: Instruction) -> None:
             em.line(ln, 1)
         em.line(f"e[{k}] = a")
     else:
-        em.line("if a:")
-        for ln in body:
-            em.line(ln, 1)
+        em.guarded(body)
 
 
 def _emit_out(em: Emitter, inst: Instruction) -> None:
@@ -253,18 +145,18 @@ def _emit_counter(em: Emitter, i: int, preset: Operand) -> None:
 def _emit_set_rst(em: Emitter, inst: Instruction) -> None:
     op = inst.operands[0]
     if inst.base == "SET":
-        em.line(f"if a: {bit(op)} = 1")
+        em.guarded([f"{bit(op)} = 1"])
         return
     i = op.value
     if op.kind == "TS":
-        em.line(f"if a: ts[{i}] = 0; tn[{i}] = 0; tf[{i}] = 0")
+        em.guarded([f"ts[{i}] = 0; tn[{i}] = 0; tf[{i}] = 0"])
     elif op.kind == "CS":
         cur = f"c32[{i - C32_FIRST}]" if i >= C32_FIRST else f"cn16[{i}]"
-        em.line(f"if a: cs[{i}] = 0; {cur} = 0")
-    elif op.kind in _WORD_TABLE:
-        em.line(f"if a: {_WORD_TABLE[op.kind]}[{i}] = 0")
+        em.guarded([f"cs[{i}] = 0; {cur} = 0"])
+    elif op.kind in WORD_TABLE:
+        em.guarded([f"{WORD_TABLE[op.kind]}[{i}] = 0"])
     else:
-        em.line(f"if a: {bit(op)} = 0")
+        em.guarded([f"{bit(op)} = 0"])
 
 
 def _applied_body(em: Emitter, inst: Instruction) -> list[str]:
@@ -276,7 +168,7 @@ def _applied_body(em: Emitter, inst: Instruction) -> list[str]:
                 return [f"v = {read_raw16(src)}", *store(dst, "v", False)]
             return [f"{read_raw16(dst)} = {read_raw16(src)}"]
         if src.kind in ("D", "R") and dst.kind in ("D", "R"):
-            ts_, td = _WORD_TABLE[src.kind], _WORD_TABLE[dst.kind]
+            ts_, td = WORD_TABLE[src.kind], WORD_TABLE[dst.kind]
             return [  # tuple assignment: overlapping pairs (DMOV D0 D1) copy correctly
                 f"{td}[{dst.value}], {td}[{dst.value + 1}] = "
                 f"{ts_}[{src.value}], {ts_}[{src.value + 1}]"
@@ -284,7 +176,7 @@ def _applied_body(em: Emitter, inst: Instruction) -> list[str]:
         return [f"v = {read(src, True)}", *store(dst, "v", True)]
     if base == "CMP":
         s1, s2, d = ops
-        t, i = _BIT_TABLE[d.kind], d.value
+        t, i = BIT_TABLE[d.kind], d.value
         return [
             f"v = {read(s1, w)}; u = {read(s2, w)}",
             f"{t}[{i}] = v > u; {t}[{i + 1}] = v == u; {t}[{i + 2}] = v < u",
@@ -326,19 +218,19 @@ def _zrst(em: Emitter, a: Operand, b: Operand) -> list[str]:
             return [f"cs[{lo}:{hi}] = {zb}; c32[{lo - C32_FIRST}:{hi - C32_FIRST}] = {zl}"]
         zw = em.const(array("H", bytes(2 * n)))
         return [f"cs[{lo}:{hi}] = {zb}; cn16[{lo}:{hi}] = {zw}"]
-    if a.kind in _WORD_TABLE:
+    if a.kind in WORD_TABLE:
         zw = em.const(array("H", bytes(2 * n)))
-        return [f"{_WORD_TABLE[a.kind]}[{lo}:{hi}] = {zw}"]
-    return [f"{_BIT_TABLE[a.kind]}[{lo}:{hi}] = {zb}"]
+        return [f"{WORD_TABLE[a.kind]}[{lo}:{hi}] = {zw}"]
+    return [f"{BIT_TABLE[a.kind]}[{lo}:{hi}] = {zb}"]
 
 
 def _unit_transfer(em: Emitter, inst: Instruction) -> list[str]:
     unit, bfm, dev, count = inst.operands
     read_dir = inst.base == "FROM"
     if dev.is_digits:
-        table: str | None = _BIT_TABLE[dev.bit_kind]
+        table: str | None = BIT_TABLE[dev.bit_kind]
     else:
-        table = None if dev.is_const else _WORD_TABLE[dev.kind]
+        table = None if dev.is_const else WORD_TABLE[dev.kind]
     name = em.helper(
         "unit",
         unit=unit.value,
@@ -374,13 +266,20 @@ def _emit_positioning(em: Emitter, inst: Instruction) -> None:
         line=inst.line,
     )
     if base == "PLSY":
-        em.line(f"{name}(a, {read(ops[0], w)}, {read(ops[1], w)})")
+        call = f"{name}(a, {read(ops[0], w)}, {read(ops[1], w)})"
     elif base in ("DRVI", "DRVA"):
-        em.line(f"{name}(a, {read(ops[1], w)}, {read(ops[0], w)})")
+        call = f"{name}(a, {read(ops[1], w)}, {read(ops[0], w)})"
     elif base == "PLSV":
-        em.line(f"{name}(a, {read(ops[0], w)})")
+        call = f"{name}(a, {read(ops[0], w)})"
     else:
-        em.line(f"{name}(a)")
+        call = f"{name}(a)"
+    # PositioningCall's idle skip, inlined: an idle instruction (not energized now nor at its
+    # last call, port epoch unchanged) writes the port's "nothing" result without a call;
+    # `pe` is the port when it is an IdleAwarePort (runtime.NEVER_IDLE otherwise)
+    em.line(f"if a or {name}.idle_epoch != pe.epoch:")
+    em.line(call, 1)
+    em.line("else:")
+    em.line(f"m[{M_COMPLETE}] = 0; m[{M_ABNORMAL}] = 0", 1)
 
 
 def make_helper(

@@ -142,26 +142,30 @@ class FX3UCpu:
             raise StateError(f"scan time went backwards: {now_ns} < {self._last_now_ns} ns")
         if scan_period_ns <= 0:
             raise StateError(f"scan period must be positive, got {scan_period_ns} ns")
-        update_clocks(self.memory, now_ns)
-        if self.running and self._scan_fn is not None:
-            dt_ns = 0 if self._last_now_ns is None else now_ns - self._last_now_ns
+        mem = self.memory
+        update_clocks(mem, now_ns)
+        fn = self._scan_fn
+        if fn is not None and self._powered and self._run_switch:  # self.running, inlined
+            last = self._last_now_ns
+            dt_ns = 0 if last is None else now_ns - last
             self._last_now_ns = now_ns
-            m = self.memory.m
+            m = mem.m
             m[M_RUN] = 1
             m[M_RUN_INV] = 0
             if self._first_scan:
                 m[M_FIRST], m[M_FIRST_INV] = 1, 0
-                self._scan_fn(dt_ns)
+                fn(dt_ns)
                 self._end_scan_time(scan_period_ns)
                 self._first_scan = False
                 m[M_FIRST], m[M_FIRST_INV] = 0, 1  # M8002 is ON for the first scan only
             else:
-                self._scan_fn(dt_ns)
+                fn(dt_ns)
                 self._end_scan_time(scan_period_ns)
         else:
             self._set_run_flags(False)
-        for service in self.end_services:
-            service()
+        if self.end_services:
+            for service in self.end_services:
+                service()
         self.scan_count += 1
 
     def _end_scan_time(self, scan_period_ns: int) -> None:
@@ -171,8 +175,10 @@ class FX3UCpu:
         if self._first_scan:
             d[D_SCAN_MIN] = d[D_SCAN_MAX] = cur
         else:
-            d[D_SCAN_MIN] = min(d[D_SCAN_MIN], cur)
-            d[D_SCAN_MAX] = max(d[D_SCAN_MAX], cur)
+            if cur < d[D_SCAN_MIN]:
+                d[D_SCAN_MIN] = cur
+            if cur > d[D_SCAN_MAX]:
+                d[D_SCAN_MAX] = cur
 
     # ---- power ----
     def power_off(self) -> None:

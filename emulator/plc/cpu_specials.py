@@ -34,12 +34,15 @@ def init_special_defaults(mem: DeviceMemory) -> None:
 
 
 _CLOCK_TABLE = tuple((dev, period_ns, period_ns // 2) for dev, period_ns in CLOCKS_NS.items())
+(_C0, _P0, _H0), (_C1, _P1, _H1), (_C2, _P2, _H2), (_C3, _P3, _H3) = _CLOCK_TABLE
 
 
 def update_clocks(mem: DeviceMemory, now_ns: int) -> None:
-    m = mem.m
-    for dev, period_ns, half_ns in _CLOCK_TABLE:
-        m[dev] = now_ns % period_ns < half_ns
+    m = mem.m  # (unrolled: every scan calls this)
+    m[_C0] = now_ns % _P0 < _H0
+    m[_C1] = now_ns % _P1 < _H1
+    m[_C2] = now_ns % _P2 < _H2
+    m[_C3] = now_ns % _P3 < _H3
 
 
 def clear_at_stop(mem: DeviceMemory, timer_frac_ns: list[int] | None = None) -> None:

@@ -9,7 +9,7 @@ steering in `emulator.plc.variable_speed`).
 Special devices are read and written in `DeviceMemory` directly, Y000 at D8340/M8340, Y001
 +10, Y002 +20 (the `D_*` / `M_*` offsets and the defaults are in
 `emulator.plc.positioning_devices`, HARDWARE.md "FX3U built-in positioning"). The channel
-state (`Channel`, `Job`, `Outcome`) is in `emulator.plc.positioning_state`.
+state (`Channel`, `Job`, `Outcome`, `KeyState`) is in `emulator.plc.positioning_state`.
 Flags set by the program (limits, stop command, logic reverse) are sampled at the start of
 each `advance`, i.e. once per scan after END, which is when the real CPU's END processing
 would see them.
@@ -17,7 +17,6 @@ would see them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 from emulator.errors import DeviceError, StateError
@@ -26,8 +25,6 @@ from emulator.plc.ports import PositioningRequest, PositioningResult
 from emulator.plc.positioning_devices import (
     CHANNEL_STRIDE,
     CHANNELS,
-    CLEAR_PULSE_NS,
-    CLEAR_Y_BASE,
     D_BASE,
     D_CURRENT,
     M_ACTIVE,
@@ -35,7 +32,6 @@ from emulator.plc.positioning_devices import (
     M_BUSY,
     M_CLEAR_ENABLE,
     M_FORWARD_LIMIT,
-    M_PLSV_RAMP,
     M_REVERSE_LIMIT,
     M_STOP,
     MAX_FREQ_HZ,
@@ -48,19 +44,21 @@ from emulator.plc.positioning_devices import (
     read_ramp,
 )
 from emulator.plc.positioning_state import (
+    ABNORMAL_BY_DIR,
+    ABNORMAL_RESULT,
+    COMPLETE_BY_DIR,
+    NO_RESULT,
+    RUNNING_BY_DIR,
     Channel,
+    ClearSignals,
     Job,
+    KeyState,
     Outcome,
     channel_restore,
     channel_snapshot,
 )
-from emulator.plc.variable_speed import VariableSpeed, step_variable_speed
-from emulator.plc.zero_return import (
-    Phase,
-    start_zero_return,
-    step_zero_return,
-    zero_return_setup,
-)
+from emulator.plc.variable_speed import VariableSpeed, step_variable_speed, variable_speed_start
+from emulator.plc.zero_return import Phase, start_zero_return, step_zero_return, zero_return_setup
 from emulator.profile import Ramp, pulse_line
 from emulator.signals import IDLE, LineSignal
 
@@ -71,13 +69,6 @@ _DRIVE = frozenset({"DRVI", "DDRVI", "DRVA", "DDRVA"})
 _PLSY = frozenset({"PLSY", "DPLSY"})
 _PLSV = frozenset({"PLSV", "DPLSV"})
 
-
-@dataclass(slots=True)
-class _Key:
-    energized: bool = False
-    abnormal: bool = False  # refused at its start: M8329 while the contact stays ON
-
-
 _RUNNING = Outcome.RUNNING
 _COMPLETE = Outcome.COMPLETE
 _ABNORMAL_END = Outcome.ABNORMAL
@@ -86,30 +77,28 @@ _ZERO_RETURN = Job.ZERO_RETURN
 _DRIVE_JOB = Job.DRIVE
 _PLSV_JOB = Job.VARIABLE_SPEED
 
-_NONE = PositioningResult()
-_ABNORMAL = PositioningResult(abnormal=True)
-# the results of an owning instruction, by direction operand (None = left): built once, as
-# execute() answers one of these for every energized instruction every scan
-_RUNNING_BY_DIR = {d: PositioningResult(direction=d) for d in (None, True, False)}
-_COMPLETE_BY_DIR = {d: PositioningResult(complete=True, direction=d) for d in (None, True, False)}
-_ABNORMAL_BY_DIR = {d: PositioningResult(abnormal=True, direction=d) for d in (None, True, False)}
 _IDLE3 = (IDLE, IDLE, IDLE)
+_CHANNEL_NUMBERS = frozenset(range(CHANNELS))
+_M_BASES = tuple(M_BASE + CHANNEL_STRIDE * n for n in range(CHANNELS))  # M8340, M8350, M8360
+_D_BASES = tuple(D_BASE + CHANNEL_STRIDE * n + D_CURRENT for n in range(CHANNELS))
 
 
 class PulseOutputs:
     """The `PositioningPort` of the FX3U: three pulse generators and their special devices.
 
-    An `IdleAwarePort`: an instruction whose drive contact stays OFF gets `_NONE` and changes
+    An `IdleAwarePort`: an instruction whose drive contact stays OFF gets `NO_RESULT` and changes
     nothing, so the CPU may skip such calls while `epoch` is unchanged; `epoch` changes
     whenever the state is replaced (`init_defaults`, `power_off`, `restore`)."""
 
     def __init__(self, memory: DeviceMemory) -> None:
         self.epoch = 0
         self._memory = memory
+        self._m = memory.m  # (DeviceMemory changes its tables in place, never replaces them)
+        self._d = memory.d
         self._channels = [Channel() for _ in range(CHANNELS)]
-        self._keys: dict[int, _Key] = {}
+        self._keys: dict[int, KeyState] = {}
         self._any_in_use = False
-        self._clear_left_ns = [0] * CHANNELS  # clear signal still ON for this long
+        self._clear = ClearSignals(memory.y)
 
     # ---- power ----
     def init_defaults(self) -> None:
@@ -129,32 +118,31 @@ class PulseOutputs:
         self._channels = [Channel() for _ in range(CHANNELS)]
         self._keys.clear()
         self._any_in_use = False
-        self._clear_left_ns = [0] * CHANNELS
-        for ch in range(CHANNELS):
-            d = D_BASE + CHANNEL_STRIDE * ch
-            self._memory.d[d + D_CURRENT] = 0
-            self._memory.d[d + D_CURRENT + 1] = 0
-            self._memory.m[M_BASE + CHANNEL_STRIDE * ch + M_BUSY] = 0
-            self._memory.m[M_BASE + CHANNEL_STRIDE * ch + M_ACTIVE] = 0
+        self._clear = ClearSignals(self._memory.y)
+        d, m = self._d, self._m
+        for db, mb in zip(_D_BASES, _M_BASES, strict=True):
+            d[db] = d[db + 1] = 0
+            m[mb + M_BUSY] = m[mb + M_ACTIVE] = 0
 
     # ---- the CPU's side ----
     def execute(self, key: int, request: PositioningRequest, energized: bool) -> PositioningResult:
         """One positioning instruction, one scan (see `PositioningPort`)."""
-        if not 0 <= request.channel < CHANNELS:
-            raise DeviceError(
-                f"{request.instruction}: pulse output Y{request.channel:03o} is not Y000-Y002"
-            )
-        rec = self._keys.get(key)
-        if rec is None:
-            rec = self._keys[key] = _Key()
+        # (every energized instruction, every scan: a running move is answered first)
+        n = request.channel
+        if n not in _CHANNEL_NUMBERS:
+            raise DeviceError(f"{request.instruction}: pulse output Y{n:03o} is not Y000-Y002")
+        try:
+            rec = self._keys[key]
+        except KeyError:
+            rec = self._keys[key] = KeyState()
         was = rec.energized
         rec.energized = energized
-        ch = self._channels[request.channel]
+        ch = self._channels[n]
         if not energized:
             rec.abnormal = False
             if was and ch.owner == key and ch.outcome is _RUNNING:
-                self._release(request.channel, ch)
-            return _NONE
+                self._release(n, ch)
+            return NO_RESULT
         if not was:
             rec.abnormal = False
             # A busy channel refuses the start; the edge is consumed (R: a fresh rising edge
@@ -162,20 +150,24 @@ class PulseOutputs:
             if not ch.in_use:
                 self._start(key, request, ch, rec)
         if rec.abnormal:
-            return _ABNORMAL
+            return ABNORMAL_RESULT
         if ch.owner != key:
-            return _NONE
-        vs = ch.variable_speed
-        if vs is not None and ch.outcome is _RUNNING and request.frequency_hz != vs.target_hz:
-            self._steer(request.channel, ch, vs, request.frequency_hz)
+            return NO_RESULT
+        outcome = ch.outcome
+        if outcome is _RUNNING:
+            vs = ch.variable_speed
+            if vs is None or request.frequency_hz == vs.target_hz:
+                return RUNNING_BY_DIR[ch.forward if ch.reports_direction else None]
+            self._steer(n, ch, vs, request.frequency_hz)
+            outcome = ch.outcome
         direction = ch.forward if ch.reports_direction else None
-        if ch.outcome is _COMPLETE:
-            return _COMPLETE_BY_DIR[direction]
-        if ch.outcome is _ABNORMAL_END:
-            return _ABNORMAL_BY_DIR[direction]
-        return _RUNNING_BY_DIR[direction]
+        if outcome is _COMPLETE:
+            return COMPLETE_BY_DIR[direction]
+        if outcome is _ABNORMAL_END:
+            return ABNORMAL_BY_DIR[direction]
+        return RUNNING_BY_DIR[direction]
 
-    def _start(self, key: int, req: PositioningRequest, ch: Channel, rec: _Key) -> None:
+    def _start(self, key: int, req: PositioningRequest, ch: Channel, rec: KeyState) -> None:
         n = req.channel
         m = self._memory.m
         mb = M_BASE + CHANNEL_STRIDE * n
@@ -186,7 +178,12 @@ class PulseOutputs:
             rec.abnormal = True
             return
         if kind in _PLSV:
-            rec.abnormal = not self._start_variable_speed(key, req, ch)
+            ok, ramp = variable_speed_start(self._memory, n, req.frequency_hz)
+            rec.abnormal = not ok
+            if ok:  # speed 0: active, no pulses, direction operand left until a speed is set
+                hz = req.frequency_hz
+                self._claim(n, ch, key, _PLSV_JOB, ramp, forward=hz > 0, reports=hz != 0)
+                ch.variable_speed = VariableSpeed(target_hz=hz)
             return
         if kind in _PLSY:
             if not PLSY_MIN_FREQ_HZ <= req.frequency_hz <= MAX_FREQ_HZ or req.pulses < 0:
@@ -228,26 +225,6 @@ class PulseOutputs:
             return
         ch.profile.start_move(abs(distance), req.frequency_hz, ramp)
 
-    def _start_variable_speed(self, key: int, req: PositioningRequest, ch: Channel) -> bool:
-        """PLSV / DPLSV start; False = refused (abnormal end, no pulses)."""
-        n = req.channel
-        speed_hz = req.frequency_hz
-        if abs(speed_hz) > PLSV_MAX_SPEED_HZ:
-            return False
-        ramp = None
-        if self._memory.m[M_PLSV_RAMP]:  # M8338 sampled at the start only (R)
-            ramp = read_ramp(self._memory, n)
-            if ramp is None:
-                return False
-        forward = speed_hz > 0
-        limit = M_FORWARD_LIMIT if forward else M_REVERSE_LIMIT
-        if speed_hz != 0 and self._memory.m[M_BASE + CHANNEL_STRIDE * n + limit]:
-            return False  # R: no start toward a limit that is already ON
-        # Speed 0 at the start: active, no pulses, direction operand left until a speed is set.
-        self._claim(n, ch, key, _PLSV_JOB, ramp, forward=forward, reports=speed_hz != 0)
-        ch.variable_speed = VariableSpeed(target_hz=speed_hz)
-        return True
-
     def _steer(self, n: int, ch: Channel, vs: VariableSpeed, speed_hz: int) -> None:
         """A new PLSV speed operand while running: taken at the next `advance`."""
         if abs(speed_hz) > PLSV_MAX_SPEED_HZ:  # R: stop (decelerating if ramped), M8329
@@ -288,8 +265,8 @@ class PulseOutputs:
     # ---- the cell's side ----
     def advance(self, dt_ns: int) -> tuple[LineSignal, LineSignal, LineSignal]:
         """Pulses on Y000, Y001, Y002 over the next `dt_ns` (a pulse line rests OFF)."""
-        if self._clearing:
-            self._count_down_clear(dt_ns)
+        if self._clear.active:
+            self._clear.count_down(dt_ns)
         if not self._any_in_use:
             return _IDLE3
         c0, c1, c2 = self._channels
@@ -308,8 +285,9 @@ class PulseOutputs:
         return out
 
     def _advance_channel(self, n: int, ch: Channel, dt_ns: int) -> LineSignal:
-        m = self._memory.m
-        mb = M_BASE + CHANNEL_STRIDE * n
+        # (every busy channel, every scan: a running DRIVE, the usual case, is tested first)
+        m = self._m
+        mb = _M_BASES[n]
         profile = ch.profile
         if m[mb + M_STOP]:  # M8349: immediate stop, no ramp; an abnormal end (R)
             profile.stop_now()
@@ -318,19 +296,12 @@ class PulseOutputs:
             ch.zero_return = None
         elif ch.outcome is _RUNNING:
             job = ch.job
-            if job is _ZERO_RETURN:
-                assert ch.zero_return is not None and ch.ramp is not None
-                result = step_zero_return(ch.zero_return, profile, ch.ramp, self._memory, mb)
-                if result is not None:
-                    ch.forward = result
-                phase = ch.zero_return.phase
-                if phase is Phase.DONE:
-                    ch.outcome = _COMPLETE
-                    self._set_current_value(n, 0)  # current value cleared (HARDWARE.md DSZR)
-                    if m[mb + M_CLEAR_ENABLE]:  # M8341: the clear signal clears the droop
-                        self._start_clear(n)
-                elif phase is Phase.FAILED:
+            if job is _DRIVE_JOB:
+                if m[mb + (M_FORWARD_LIMIT if ch.forward else M_REVERSE_LIMIT)]:
+                    profile.decelerate_stop(ch.ramp)  # limit: decelerate-stop, M8329 (R)
                     ch.outcome = _ABNORMAL_END
+            elif job is _ZERO_RETURN:
+                self._step_zero_return(n, ch, mb)
             elif job is _PLSV_JOB:
                 vs = ch.variable_speed
                 assert vs is not None
@@ -341,17 +312,17 @@ class PulseOutputs:
                     ch.reports_direction = True
                 if vs.failed:
                     ch.outcome = _ABNORMAL_END
-            elif job is _DRIVE_JOB and m[mb + (M_FORWARD_LIMIT if ch.forward else M_REVERSE_LIMIT)]:
-                profile.decelerate_stop(ch.ramp)  # limit: decelerate-stop, M8329 (R)
-                ch.outcome = _ABNORMAL_END
         pulses = profile.advance(dt_ns)
-        if pulses:
-            d = self._memory.d
-            db = D_BASE + CHANNEL_STRIDE * n
-            value = d[db] | (d[db + 1] << 16)
-            value = (value + pulses if ch.forward else value - pulses) & 0xFFFFFFFF
-            d[db] = value & 0xFFFF
-            d[db + 1] = value >> 16
+        if pulses:  # the current value, 32 bits in two words: the high one only on a carry
+            d = self._d
+            db = _D_BASES[n]
+            low = d[db] + pulses if ch.forward else d[db] - pulses
+            if not low >> 16:  # still 0..0xFFFF: no carry, no borrow
+                d[db] = low
+            else:
+                value = (low + (d[db + 1] << 16)) & 0xFFFFFFFF
+                d[db] = value & 0xFFFF
+                d[db + 1] = value >> 16
         if not profile.busy:
             if ch.outcome is _RUNNING and (ch.job is _DRIVE_JOB or ch.job is _PLSY_JOB):
                 ch.outcome = _COMPLETE  # the last pulse of the move: normal end
@@ -359,29 +330,28 @@ class PulseOutputs:
                 self._update_flags(n, ch)
         return pulse_line(pulses)
 
+    def _step_zero_return(self, n: int, ch: Channel, mb: int) -> None:
+        """One scan of a running DSZR (before its pulses)."""
+        assert ch.zero_return is not None and ch.ramp is not None
+        result = step_zero_return(ch.zero_return, ch.profile, ch.ramp, self._memory, mb)
+        if result is not None:
+            ch.forward = result
+        phase = ch.zero_return.phase
+        if phase is Phase.DONE:
+            ch.outcome = _COMPLETE
+            self._set_current_value(n, 0)  # current value cleared (HARDWARE.md DSZR)
+            if self._memory.m[mb + M_CLEAR_ENABLE]:  # M8341: the clear signal clears the droop
+                self._clear.start(n)
+        elif phase is Phase.FAILED:
+            ch.outcome = _ABNORMAL_END
+
     def _update_flags(self, n: int, ch: Channel) -> None:
+        """M8340/M8348 from the channel's state, after it changed."""
         mb = M_BASE + CHANNEL_STRIDE * n
         busy = ch.in_use
         self._memory.m[mb + M_BUSY] = busy
         self._memory.m[mb + M_ACTIVE] = busy and ch.job is not _PLSY_JOB
         self._any_in_use = any(c.in_use for c in self._channels)
-
-    # ---- the clear signal (DSZR → the drive's CR input) ----
-    @property
-    def _clearing(self) -> bool:
-        return any(self._clear_left_ns)
-
-    def _start_clear(self, n: int) -> None:
-        self._clear_left_ns[n] = CLEAR_PULSE_NS
-        self._memory.y[CLEAR_Y_BASE + n] = 1
-
-    def _count_down_clear(self, dt_ns: int) -> None:
-        for n, left in enumerate(self._clear_left_ns):
-            if left:
-                left = max(0, left - dt_ns)
-                self._clear_left_ns[n] = left
-                if not left:
-                    self._memory.y[CLEAR_Y_BASE + n] = 0
 
     # ---- observation ----
     def current_value(self, n: int) -> int:
@@ -401,13 +371,13 @@ class PulseOutputs:
         return {
             "channels": [channel_snapshot(c) for c in self._channels],
             "keys": [[k, r.energized, r.abnormal] for k, r in self._keys.items()],
-            "clear_ns": list(self._clear_left_ns),
+            "clear_ns": list(self._clear.left_ns),
         }
 
     def restore(self, snap: dict[str, Any]) -> None:
         try:
             channels = [channel_restore(c) for c in snap["channels"]]
-            keys = {int(k): _Key(bool(e), bool(a)) for k, e, a in snap["keys"]}
+            keys = {int(k): KeyState(bool(e), bool(a)) for k, e, a in snap["keys"]}
         except (KeyError, TypeError, ValueError) as exc:
             raise StateError(f"positioning snapshot is malformed: {exc!r}") from exc
         if len(channels) != CHANNELS:
@@ -415,5 +385,6 @@ class PulseOutputs:
         self.epoch += 1
         self._channels = channels
         self._keys = keys
-        self._clear_left_ns = [int(v) for v in snap.get("clear_ns", [0] * CHANNELS)]
+        clear_ns = [int(v) for v in snap.get("clear_ns", [0] * CHANNELS)]
+        self._clear = ClearSignals(self._memory.y, clear_ns)
         self._any_in_use = any(c.in_use for c in channels)

@@ -1,7 +1,9 @@
 """State of one FX3U pulse output (Y000-Y002) as plain data, and its snapshot form.
 
 `emulator.plc.positioning` decides what happens to a channel; this file only says what a
-channel is, so the state can be printed, compared, saved and restored on its own.
+channel is, so the state can be printed, compared, saved and restored on its own. Also here:
+an instruction's own state (`KeyState`), the DSZR clear signals (`ClearSignals`) and the
+prebuilt results `PulseOutputs.execute` answers with.
 """
 
 from __future__ import annotations
@@ -10,6 +12,8 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
+from emulator.plc.ports import PositioningResult
+from emulator.plc.positioning_devices import CHANNELS, CLEAR_PULSE_NS, CLEAR_Y_BASE
 from emulator.plc.variable_speed import VariableSpeed
 from emulator.plc.zero_return import ZeroReturn
 from emulator.profile import PulseProfile, Ramp
@@ -48,6 +52,51 @@ class Channel:
     @property
     def in_use(self) -> bool:
         return self.outcome is Outcome.RUNNING or self.profile.busy
+
+
+NO_RESULT = PositioningResult()
+ABNORMAL_RESULT = PositioningResult(abnormal=True)
+# the results of an owning instruction, by direction operand (None = left): built once, as
+# execute() answers one of these for every energized instruction every scan
+RUNNING_BY_DIR = {d: PositioningResult(direction=d) for d in (None, True, False)}
+COMPLETE_BY_DIR = {d: PositioningResult(complete=True, direction=d) for d in (None, True, False)}
+ABNORMAL_BY_DIR = {d: PositioningResult(abnormal=True, direction=d) for d in (None, True, False)}
+
+
+@dataclass(slots=True)
+class KeyState:
+    """One positioning instruction (by its key): its drive contact on the last call."""
+
+    energized: bool = False
+    abnormal: bool = False  # refused at its start: M8329 while the contact stays ON
+
+
+class ClearSignals:
+    """The DSZR clear signals, Y004-Y006 to the drives' CR inputs: each ON for CLEAR_PULSE_NS
+    after a zero return ends with M8341 ON. `active` is any(left_ns), kept up to date because
+    `PulseOutputs.advance` asks every scan."""
+
+    __slots__ = ("_y", "active", "left_ns")
+
+    def __init__(self, y: bytearray, left_ns: list[int] | None = None) -> None:
+        self._y = y  # the Y bit table (DeviceMemory changes it in place, never replaces it)
+        self.left_ns = [0] * CHANNELS if left_ns is None else left_ns
+        self.active = any(self.left_ns)
+
+    def start(self, n: int) -> None:
+        self.left_ns[n] = CLEAR_PULSE_NS
+        self.active = True
+        self._y[CLEAR_Y_BASE + n] = 1
+
+    def count_down(self, dt_ns: int) -> None:
+        left_ns = self.left_ns
+        for n, left in enumerate(left_ns):
+            if left:
+                left = max(0, left - dt_ns)
+                left_ns[n] = left
+                if not left:
+                    self._y[CLEAR_Y_BASE + n] = 0
+        self.active = any(left_ns)
 
 
 def channel_snapshot(c: Channel) -> dict[str, Any]:

@@ -208,6 +208,20 @@ class UnitTransfer:
                 unit.write_bfm(bfm + k * 2 + 1, v >> 16)
 
 
+class _NeverIdle:
+    """Stands for the port in the compiled idle check when calls may not be skipped (no port,
+    or one that is not an IdleAwarePort): its epoch never equals a call's `idle_epoch`,
+    which stays None for such calls."""
+
+    __slots__ = ("epoch",)
+
+    def __init__(self) -> None:
+        self.epoch = -1
+
+
+NEVER_IDLE = _NeverIdle()
+
+
 class PositioningCall:
     """One positioning instruction: calls the port every scan and writes the results back.
 
@@ -223,7 +237,6 @@ class PositioningCall:
         "_dir_table",
         "_dog",
         "_error",
-        "_idle_epoch",
         "_idle_port",
         "_key",
         "_last",
@@ -231,6 +244,7 @@ class PositioningCall:
         "_name",
         "_port",
         "_zero",
+        "idle_epoch",
     )
 
     def __init__(
@@ -267,11 +281,13 @@ class PositioningCall:
         elif skip_idle:
             raise TypeError(f"{name}: skip_idle needs an IdleAwarePort (a port with an epoch)")
         # the port's epoch after this instruction's last call, if that call was not energized
-        self._idle_epoch: int | None = None
+        # (None: the next call goes to the port). The compiled scan reads it to skip idle
+        # calls without calling (compiler_ops._emit_positioning), so it is public.
+        self.idle_epoch: int | None = None
 
     def __call__(self, energized: int, frequency_hz: int = 0, pulses: int = 0) -> None:
         idle_port = self._idle_port  # (None also when there is no port)
-        if not energized and idle_port is not None and idle_port.epoch == self._idle_epoch:
+        if not energized and idle_port is not None and idle_port.epoch == self.idle_epoch:
             m = self._m
             m[M_COMPLETE] = 0  # PositioningResult(): see IdleAwarePort
             m[M_ABNORMAL] = 0
@@ -295,4 +311,4 @@ class PositioningCall:
         if res.direction is not None and self._dir_table is not None:
             self._dir_table[self._dir_index] = 1 if res.direction else 0
         if idle_port is not None:
-            self._idle_epoch = None if energized else idle_port.epoch
+            self.idle_epoch = None if energized else idle_port.epoch

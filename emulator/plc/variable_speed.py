@@ -24,7 +24,14 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from emulator.plc.devices import DeviceMemory
-from emulator.plc.positioning_devices import M_FORWARD_LIMIT, M_REVERSE_LIMIT
+from emulator.plc.positioning_devices import (
+    M_FORWARD_LIMIT,
+    M_PLSV_RAMP,
+    M_REVERSE_LIMIT,
+    PLSV_MAX_SPEED_HZ,
+    m_block,
+    read_ramp,
+)
 from emulator.profile import PulseProfile, Ramp
 
 
@@ -48,6 +55,25 @@ class VariableSpeed:
     @classmethod
     def from_snapshot(cls, snap: dict[str, Any]) -> VariableSpeed:
         return cls(int(snap["target_hz"]), int(snap["applied_hz"]), bool(snap["failed"]))
+
+
+def variable_speed_start(
+    memory: DeviceMemory, channel: int, speed_hz: int
+) -> tuple[bool, Ramp | None]:
+    """Whether a PLSV / DPLSV may start at `speed_hz`, and its ramp (None: M8338 OFF, no ramp).
+    Refused (an abnormal end, no pulses): |speed| out of range, D8342-D8349 out of range with
+    M8338 ON, or a start toward a limit that is ON."""
+    if abs(speed_hz) > PLSV_MAX_SPEED_HZ:
+        return False, None
+    ramp = None
+    if memory.m[M_PLSV_RAMP]:  # M8338 sampled at the start only (R)
+        ramp = read_ramp(memory, channel)
+        if ramp is None:
+            return False, None
+    limit = M_FORWARD_LIMIT if speed_hz > 0 else M_REVERSE_LIMIT
+    if speed_hz != 0 and memory.m[m_block(channel) + limit]:
+        return False, None  # R: no start toward a limit that is already ON
+    return True, ramp
 
 
 def step_variable_speed(

@@ -96,6 +96,41 @@ def test_relative_positioning_fp_rp_format() -> None:
     assert _read32(pg, 26) == -6000
 
 
+def _relative_move(pg: FX2N1PG, distance_pls: int, scans: int) -> None:
+    _write32(pg, 17, distance_pls)
+    _write32(pg, 19, 10_000)
+    pg.write_bfm(25, 1 << 8)
+    pg.write_bfm(25, (1 << 8) | (1 << 9))  # relative, start
+    _run(pg, scans)
+
+
+def test_current_address_carries_borrows_and_flags_overflow() -> None:
+    # #27,#26 is one 32-bit value: 65,500 + 100 = 65,600 = 1 * 65,536 + 64; 65,600 - 65,700
+    # = -100 = 0xFFFF_FF9C. Then 2^31 - 16 + 100 passes 2^31 - 1 and wraps to
+    # 2^31 + 84 - 2^32 = -2,147,483,564, with #28 b3 (overflow).
+    pg = FX2N1PG()
+    _write32(pg, 26, 65_500)
+    _relative_move(pg, 100, 100)
+    assert (pg.read_bfm(26), pg.read_bfm(27)) == (64, 1)
+    _relative_move(pg, -65_700, 7000)
+    assert (pg.read_bfm(26), pg.read_bfm(27)) == (0xFF9C, 0xFFFF)
+    assert not pg.read_bfm(28) & 8
+    _write32(pg, 26, (1 << 31) - 16)
+    _relative_move(pg, 100, 100)
+    assert _read32(pg, 26) == -2_147_483_564 and pg.read_bfm(28) & 8
+
+
+def test_an_unchanged_command_word_does_not_start_again() -> None:
+    # TO #25 runs every scan; only a rising b9 starts a move (three writes, one move).
+    pg = FX2N1PG()
+    _write32(pg, 17, 500)
+    _write32(pg, 19, 10_000)
+    for _ in range(3):
+        pg.write_bfm(25, (1 << 8) | (1 << 9))
+        _run(pg, 100)
+    assert _read32(pg, 26) == 500 and pg.read_bfm(28) & DONE
+
+
 def test_out_of_range_speed_sets_an_error_until_reset() -> None:
     pg = FX2N1PG()
     _write32(pg, 17, 1000)
@@ -165,6 +200,17 @@ def test_zero_return_counts_zero_point_signals_after_the_dog() -> None:
     assert pg.read_bfm(28) & ZERO_DONE
     assert 199_001 <= p <= 199_002
     assert _read32(pg, 26) == 500
+    # CLR (to the drive's CR) is ON for 20 ms from the end of the return, also across a
+    # snapshot: ON after 9 more 1 ms intervals, OFF after the 20th.
+    assert pg.clr
+    _run(pg, 9)
+    copy = FX2N1PG()
+    copy.restore(pg.snapshot())
+    assert copy.clr
+    _run(copy, 10)
+    assert copy.clr
+    _run(copy, 1)
+    assert not copy.clr
 
 
 def test_snapshot_restore_and_power_off() -> None:

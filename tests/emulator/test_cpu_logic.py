@@ -7,6 +7,8 @@ import operator
 from collections.abc import Callable
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from emulator.plc.cpu import FX3UCpu
 
@@ -259,11 +261,12 @@ def test_comparison_contacts_16_and_32(op: str) -> None:
     rig = Rig(
         f"LD{op} D0 K5\nOUT M0\nLD X0\nAND{op} D0 K5\nOUT M1\nLDI X0\nOR{op} D0 K5\nOUT M2\n"
         f"LDD{op} D10 K70000\nOUT M3\nLD X0\nANDD{op} D10 D12\nOUT M4\n"
+        f"LDD{op} D10 K0\nOUT M5\nLD{op} K-1 D0\nOUT M6\n"
     )
     rig.mem.x[0] = 1
     rig.mem.set_s32("D", 12, -3)
     for v in (-1, 4, 5, 6):
-        for v32 in (-3, 69999, 70000, 70001):
+        for v32 in (-3, 69999, 70000, 70001, 0, 65536, -65536, 1):
             rig.mem.d[0] = v & 0xFFFF
             rig.mem.set_s32("D", 10, v32)
             rig.scan()
@@ -271,3 +274,58 @@ def test_comparison_contacts_16_and_32(op: str) -> None:
             assert (rig.mem.m[0], rig.mem.m[1], rig.mem.m[2]) == (want, want, want), (op, v)
             assert rig.mem.m[3] == CMPS[op](v32, 70000), (op, v32)
             assert rig.mem.m[4] == CMPS[op](v32, -3), (op, v32)
+            assert rig.mem.m[5] == CMPS[op](v32, 0), (op, v32)
+            assert rig.mem.m[6] == CMPS[op](-1, v), (op, v)
+
+
+_CONTACTS = ("AND", "ANI", "OR", "ORI", "ANDP", "ANDF", "ORP", "ORF")
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    rungs=st.lists(
+        st.tuples(
+            st.sampled_from(("LD", "LDI", "LDP", "LDF")),
+            st.integers(0, 3),
+            st.lists(st.tuples(st.sampled_from(_CONTACTS), st.integers(0, 3)), max_size=6),
+            st.integers(0, 3),  # the AND after the first output
+        ),
+        min_size=1,
+        max_size=5,
+    ),
+    inputs=st.lists(st.tuples(*[st.integers(0, 1)] * 4), min_size=1, max_size=6),
+)
+def test_contact_chains_match_a_left_to_right_reference(
+    rungs: list[tuple[str, int, list[tuple[str, int]], int]],
+    inputs: list[tuple[int, int, int, int]],
+) -> None:
+    """Random rungs (a load, up to six AND/OR contacts of every kind, OUT, then AND + OUT after
+    the output) scanned over random inputs: every output equals a reference evaluation, left to
+    right, with one edge memory per edge-contact instance (cleared at RUN)."""
+    lines = []
+    for n, (load, dev, contacts, after) in enumerate(rungs):
+        lines.append(f"{load} X{dev}")
+        lines += [f"{c} X{d}" for c, d in contacts]
+        lines += [f"OUT Y{n}", f"AND X{after}", f"OUT M{n}"]
+    rig = Rig("\n".join(lines) + "\n")
+    prev: dict[tuple[int, int], int] = {}  # (rung, contact position) -> device at last scan
+
+    def value(kind: str, x: tuple[int, ...], d: int, key: tuple[int, int]) -> int:
+        v, was = x[d], prev.get(key, 0)
+        prev[key] = v
+        if kind.endswith("P"):
+            return int(v and not was)
+        if kind.endswith("F"):
+            return int(was and not v)
+        return int(not v) if kind.endswith("I") else v
+
+    for x in inputs:
+        rig.mem.x[0:4] = bytes(x)
+        rig.scan()
+        for n, (load, dev, contacts, after) in enumerate(rungs):
+            acc = value(load, x, dev, (n, -1))
+            for k, (c, d) in enumerate(contacts):
+                v = value(c, x, d, (n, k))
+                acc = acc & v if c.startswith("AN") else acc | v
+            assert rig.mem.y[n] == acc, (n, x)
+            assert rig.mem.m[n] == acc & x[after], (n, x)

@@ -153,6 +153,33 @@ def test_forward_limit_decelerates_to_a_stop_with_abnormal_end() -> None:
     assert result.abnormal and n == 0 and mem.m[8340] == 0
 
 
+def test_limit_reports_abnormal_end_while_still_decelerating() -> None:
+    # The limit is sampled after END (advance): the scan that turns it ON still answers
+    # "running"; every later scan answers M8329, the 50 ms of deceleration included.
+    mem, po = _setup()
+    req = PositioningRequest("DDRVI", 0, frequency_hz=50_000, pulses=100_000)
+    _run_then(po, req, 200)
+    mem.m[8343] = 1
+    rest = [_scan(po, 1, req) for _ in range(3)]
+    assert not rest[0][0].abnormal
+    assert all(r.abnormal and not r.complete and r.direction is True for r, _ in rest[1:])
+    assert all(n > 0 for _, n in rest) and mem.m[8340] == 1  # still pulsing, still busy
+
+
+def test_current_value_carries_and_borrows_across_its_two_words() -> None:
+    # D8341,D8340 is one 32-bit value: 65,500 + 100 = 65,600 = 1 * 65,536 + 64; then
+    # 65,600 - 65,700 = -100 = 0xFFFF_FF9C (two's complement).
+    mem, po = _setup()
+    mem.set_s32("D", 8340, 65_500)
+    up = PositioningRequest("DDRVI", 0, frequency_hz=10_000, pulses=100)
+    assert _run_then(po, up, 100) == 100
+    assert (mem.d[8340], mem.d[8341]) == (64, 1) and po.current_value(0) == 65_600
+    po.execute(1, up, False)
+    down = PositioningRequest("DDRVI", 0, frequency_hz=10_000, pulses=-65_700)
+    _run_then(po, down, 7000)
+    assert (mem.d[8340], mem.d[8341]) == (0xFF9C, 0xFFFF) and po.current_value(0) == -100
+
+
 def test_reverse_limit_does_not_stop_a_forward_move() -> None:
     mem, po = _setup()
     mem.m[8344] = 1

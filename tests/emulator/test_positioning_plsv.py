@@ -6,7 +6,9 @@ fraction carries). With M8338 ON the defaults (bias 0, max 100 kHz, 100 ms) give
 1e6 Hz/s: a ramp between f1 and f2 takes |f1 - f2| / 1e6 s and covers |f1² - f2²| / 2e6 pulses.
 
 `Program` plays the PLC program of the paper (M200 -> Y010): each scan it copies the direction
-operand to the direction line, and the axis moves the way that line says.
+operand to the direction line, and the axis moves the way that line says. Like the CPU it
+passes the same request object while the speed operand holds (`reuse`), so the port's answer
+for an unchanged call is exercised; `reuse=False` builds a fresh request every scan.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from math import floor
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -35,13 +38,18 @@ class Program:
     axis_pls: int = 0
     results: list[PositioningResult] = field(default_factory=list)
     counts: list[int] = field(default_factory=list)
+    reuse: bool = True
+    request: PositioningRequest | None = None
 
     def __post_init__(self) -> None:
         self.po = PulseOutputs(self.mem)
         self.po.init_defaults()
 
     def scan(self, speed_hz: int, *, on: bool = True, name: str = "DPLSV") -> int:
-        result = self.po.execute(KEY, PositioningRequest(name, 0, frequency_hz=speed_hz), on)
+        req = self.request
+        if not self.reuse or req is None or (req.instruction, req.frequency_hz) != (name, speed_hz):
+            req = self.request = PositioningRequest(name, 0, frequency_hz=speed_hz)
+        result = self.po.execute(KEY, req, on)
         if result.direction is not None:
             self.direction_line = result.direction
         n = self.po.advance(MS)[0].pulses
@@ -106,8 +114,9 @@ def test_any_same_sign_speed_sequence_counts_the_exact_integral(
     assert p.po.current_value(0) == floor(position)
 
 
-def test_sign_change_without_ramp_stops_pauses_one_interval_and_reverses() -> None:
-    p = Program()
+@pytest.mark.parametrize("reuse", [True, False])
+def test_sign_change_without_ramp_stops_pauses_one_interval_and_reverses(reuse: bool) -> None:
+    p = Program(reuse=reuse)
     p.run(1000, 10)
     assert p.run(-1000, 3) == [0, 1, 1]  # stop at once, one interval with no pulses
     assert p.results[10].direction is True  # the scan that sets -1000 still shows forward
@@ -185,14 +194,17 @@ def test_start_toward_an_on_limit_is_refused_but_away_from_it_runs() -> None:
     assert p.po.current_value(0) == -4
 
 
-def test_m8338_limit_decelerates_to_a_stop() -> None:
-    p = Program()
+@pytest.mark.parametrize("reuse", [True, False])
+def test_m8338_limit_decelerates_to_a_stop(reuse: bool) -> None:
+    p = Program(reuse=reuse)
     p.mem.m[8338] = 1
     p.run(50_000, 100)
     p.mem.m[8343] = 1
     rest = p.run(50_000, 60)
     assert sum(rest) == 1250 and rest[49] > 0 and rest[50:] == [0] * 10
     assert p.results[-1].abnormal and p.mem.m[8340] == 0
+    # M8329 from the scan after the limit was seen, while the output still decelerates
+    assert not p.results[100].abnormal and p.results[101].abnormal and rest[1] > 0
 
 
 def test_contact_off_stops_at_once_without_ramp_and_decelerates_with_it() -> None:

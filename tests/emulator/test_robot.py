@@ -161,6 +161,53 @@ def test_hard_stop_clamps_and_latches_a_crash() -> None:
     assert not any(r.crashed().values())
 
 
+def _x_points_enc() -> list[float]:
+    """The x switch points and hard stops in shaft encoder pulses (N per 20 mm lead)."""
+    sw = SwitchLayout.default(AXES).x
+    pts = (sw.dog_min, sw.dog_max, sw.limit_min, sw.limit_max, sw.hard_min, sw.hard_max)
+    return [v * (N / 20.0) for v in pts]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.integers(0, 5), st.integers(-3, 3), st.booleans()), min_size=1, max_size=40
+    )
+)
+def test_switches_and_crash_flags_track_every_position(
+    walk: list[tuple[int, int, bool]],
+) -> None:
+    """Positions hop between the x switch points (each point ± a few pulses, where a switch
+    flips); after each move the states equal the switch definitions evaluated afresh, and a
+    crash is flagged whenever the shaft is beyond a hard stop, also after a clear."""
+    pts = _x_points_enc()
+    dog_min, dog_max, lim_min, lim_max, hard_min, hard_max = pts
+    r = Robot(GEOM, AXES)
+    for point, offset, clear in walk:
+        enc = math.floor(pts[point]) + offset
+        if clear:
+            r.clear_crash()
+        r.set_motor_positions(enc, 0, 0, 0)
+        s = r.switch_states[0]
+        assert (s.dog, s.limit_min, s.limit_max) == (
+            dog_min <= enc <= dog_max,
+            enc < lim_min,
+            enc > lim_max,
+        ), enc
+        assert r.switches()["x"] == s
+        if not hard_min <= enc <= hard_max:
+            assert r.crashed()["x"], enc
+
+
+def test_restore_recomputes_the_switches() -> None:
+    r = Robot(GEOM, AXES)
+    snap = r.snapshot()
+    r.set_motor_positions(round(1006.0 / 20.0 * N), 0, 0, 0)
+    assert r.switches()["x"].limit_max
+    r.restore(snap)  # back at 0 mm: on the DOG, no limit
+    assert (r.switches()["x"].dog, r.switches()["x"].limit_max) == (True, False)
+
+
 def test_bad_switch_layout_is_refused() -> None:
     good = SwitchLayout.default(AXES)
     with pytest.raises(ConfigError, match=r"switches\.z: need hard_min < limit_min"):
