@@ -12,7 +12,6 @@ Everything is integer virtual time (ns); the same inputs always give the same st
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -28,6 +27,7 @@ from emulator.plc.devices import DeviceMemory
 from emulator.plc.positioning import PulseOutputs
 from emulator.robot import Robot, joint_to_enc_linear, joint_to_enc_rotary
 from emulator.signals import LineSignal
+from emulator.snapshots import restore_atomically
 
 AXES = ("x", "y", "z", "w")
 _SIGN_ON = LineSignal(0, True)
@@ -52,6 +52,18 @@ class StepResult:
 
     now_ns: int
     scans: int
+
+
+def _placement_from(data: Any) -> Placement:
+    """A Placement from its snapshot form [box, time_ns, tool_mm, encoder_enc, command_pls]."""
+    box, time_ns, tool, enc, cmd = data
+    return Placement(
+        int(box),
+        int(time_ns),
+        (float(tool[0]), float(tool[1]), float(tool[2])),
+        (int(enc[0]), int(enc[1]), int(enc[2]), int(enc[3])),
+        (float(cmd[0]), float(cmd[1]), float(cmd[2]), float(cmd[3])),
+    )
 
 
 def default_program() -> str:
@@ -222,11 +234,19 @@ class Cell:
             "drives": {a: d.snapshot() for a, d in self.drives.items()},
             "robot": self.robot.snapshot(),
             "gripper": [self._grip_cmd, self._grip_elapsed_ns, self._next_box],
-            "placements": [dataclasses.astuple(p) for p in self.placements],
+            "placements": [
+                [p.box, p.time_ns, list(p.tool_mm), list(p.encoder_enc), list(p.command_pls)]
+                for p in self.placements
+            ],
             "last_inputs": [list(i) for i in self._last_inputs],
         }
 
     def restore(self, snap: dict[str, Any]) -> None:
+        """Return to a snapshot() (also one that went through JSON). A snapshot that does not
+        fit raises StateError, naming the part, and leaves the cell as it was."""
+        restore_atomically("cell restore", self.snapshot, self._restore, snap)
+
+    def _restore(self, snap: dict[str, Any]) -> None:
         self.now_ns = int(snap["now_ns"])
         self.scans = int(snap["scans"])
         self.powered = bool(snap["powered"])
@@ -237,8 +257,10 @@ class Cell:
         for a, d in self.drives.items():
             d.restore(snap["drives"][a])
         self.robot.restore(snap["robot"])
-        self._grip_cmd, self._grip_elapsed_ns, self._next_box = snap["gripper"]
-        self.placements = [Placement(*p) for p in snap["placements"]]
+        grip_cmd, grip_elapsed_ns, next_box = snap["gripper"]
+        self._grip_cmd, self._grip_elapsed_ns = bool(grip_cmd), int(grip_elapsed_ns)
+        self._next_box = int(next_box)
+        self.placements = [_placement_from(p) for p in snap["placements"]]
         self._last_inputs = tuple(tuple(i) for i in snap["last_inputs"])
         self._input_key = ()  # recompute the drives' inputs at the next scan
 

@@ -28,6 +28,7 @@ from emulator.plc.runtime import (
     M_OPERATION_ERROR,
     ScanState,
 )
+from emulator.snapshots import restore_atomically
 
 M_RUN, M_RUN_INV, M_FIRST, M_FIRST_INV = 8000, 8001, 8002, 8003  # RUN monitor, initial pulse
 D_SCAN_CUR, D_SCAN_MIN, D_SCAN_MAX = 8010, 8011, 8012  # scan time, 0.1 ms units
@@ -220,7 +221,11 @@ class FX3UCpu:
         }
 
     def restore(self, snap: dict[str, Any]) -> None:
-        """Return to a snapshot (reloads its program if it differs from the loaded one)."""
+        """Return to a snapshot (reloads its program if it differs from the loaded one). One
+        that does not fit raises StateError and leaves the CPU as it was."""
+        restore_atomically("PLC restore", self.snapshot, self._restore, snap)
+
+    def _restore(self, snap: dict[str, Any]) -> None:
         prog = snap["program"]
         cur = self._compiled.program if self._compiled is not None else None
         if prog is not None and (

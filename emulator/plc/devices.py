@@ -11,11 +11,12 @@ HARDWARE.md (tag S) and are configurable through `LatchRanges`.
 from __future__ import annotations
 
 import re
+import sys
 from array import array
 from dataclasses import dataclass, field
 from typing import Any
 
-from emulator.errors import DeviceError
+from emulator.errors import DeviceError, StateError
 
 # Device kinds. Bit kinds: X, Y, M, S, TS (timer contact), CS (counter contact).
 # Word kinds: D, R, TN (timer current value), CN (counter current value; C200-C255 32-bit).
@@ -248,28 +249,70 @@ class DeviceMemory:
 
     # ---- snapshot ----
     def snapshot(self) -> dict[str, Any]:
-        return {
-            "x": bytes(self.x),
-            "y": bytes(self.y),
-            "m": bytes(self.m),
-            "s": bytes(self.s),
-            "ts": bytes(self.ts),
-            "cs": bytes(self.cs),
-            "d": self.d.tobytes(),
-            "r": self.r.tobytes(),
-            "tn": self.tn.tobytes(),
-            "cn16": self.cn16.tobytes(),
-            "c32": list(self.c32),
-        }
+        """Plain, JSON-ready data: bit tables as hex strings of their 0/1 bytes, word tables
+        as hex strings of their little-endian bytes, C200-C255 as a list of ints."""
+        out: dict[str, Any] = {name: self._bit_tables()[name].hex() for name in _BIT_NAMES}
+        for name in _WORD_NAMES:
+            out[name] = _le_bytes(getattr(self, name)).hex()
+        out["c32"] = list(self.c32)
+        return out
 
     def restore(self, snap: dict[str, Any]) -> None:
-        for name in ("x", "y", "m", "s", "ts", "cs"):
-            getattr(self, name)[:] = snap[name]
-        for name in ("d", "r", "tn", "cn16"):
+        """Return to a snapshot(). Every table is checked (present, a hex string of the right
+        length, bits 0/1, counters 32-bit) before any is written: StateError naming the first
+        bad one, and nothing changed."""
+        tables = self._bit_tables()
+        try:
+            bits = {name: _decode(snap, name, len(tables[name])) for name in _BIT_NAMES}
+            words = {n: _decode(snap, n, 2 * len(getattr(self, n))) for n in _WORD_NAMES}
+            c32 = snap["c32"]
+        except KeyError as err:
+            raise StateError(f"device memory snapshot: no table {err}") from None
+        for name, raw in bits.items():
+            if raw.translate(None, b"\x00\x01"):
+                raise StateError(f"device memory snapshot: table {name!r} has a bit not 0 or 1")
+        if not (
+            isinstance(c32, list)
+            and len(c32) == len(self.c32)
+            and all(type(v) is int and -(1 << 31) <= v < 1 << 31 for v in c32)
+        ):
+            raise StateError("device memory snapshot: 'c32' must be 56 ints of 32 bits")
+        for name, raw in bits.items():
+            tables[name][:] = raw
+        for name, raw in words.items():
             table = array("H")
-            table.frombytes(snap[name])
+            table.frombytes(raw)
+            if sys.byteorder != "little":
+                table.byteswap()
             getattr(self, name)[:] = table
-        self.c32[:] = snap["c32"]
+        self.c32[:] = c32
+
+    def _bit_tables(self) -> dict[str, bytearray]:
+        return {"x": self.x, "y": self.y, "m": self.m, "s": self.s, "ts": self.ts, "cs": self.cs}
+
+
+_BIT_NAMES = ("x", "y", "m", "s", "ts", "cs")
+_WORD_NAMES = ("d", "r", "tn", "cn16")
+
+
+def _le_bytes(table: array[int]) -> bytes:
+    """A word table's bytes, little-endian whatever the machine (a snapshot is portable)."""
+    if sys.byteorder == "little":
+        return table.tobytes()
+    swapped = array("H", table)
+    swapped.byteswap()
+    return swapped.tobytes()
+
+
+def _decode(snap: dict[str, Any], name: str, size: int) -> bytes:
+    text = snap[name]
+    try:
+        raw = bytes.fromhex(text)
+    except (TypeError, ValueError):
+        raise StateError(f"device memory snapshot: table {name!r} is not a hex string") from None
+    if len(raw) != size:
+        raise StateError(f"device memory snapshot: table {name!r} has {len(raw)} bytes, not {size}")
+    return raw
 
 
 def _clear_outside(table: bytearray, keep: tuple[tuple[int, int], ...]) -> None:

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from emulator.errors import PalletizerError
+from emulator.errors import PalletizerError, StateError
 from emulator.plc.devices import DeviceMemory, DeviceRef
 from emulator.plc.ports import IdleAwarePort, PositioningPort, PositioningRequest, SpecialUnit
 
@@ -76,18 +76,35 @@ class ScanState:
         self.timer_running[:] = bytes(TIMER_COUNT)
 
     def snapshot(self) -> dict[str, Any]:
+        """Plain, JSON-ready data (the byte tables as hex strings)."""
         return {
-            "edges": bytes(self.edges),
+            "edges": self.edges.hex(),
             "timer_frac_ns": list(self.timer_frac_ns),
-            "timer_running": bytes(self.timer_running),
+            "timer_running": self.timer_running.hex(),
         }
 
     def restore(self, snap: Mapping[str, Any]) -> None:
-        if len(snap["edges"]) != len(self.edges):
-            raise ValueError("edge memory size does not match the loaded program")
-        self.edges[:] = snap["edges"]
-        self.timer_frac_ns[:] = snap["timer_frac_ns"]
-        self.timer_running[:] = snap["timer_running"]
+        """Return to a snapshot(); StateError (nothing changed) if it does not fit."""
+        try:
+            edges = bytes.fromhex(snap["edges"])
+            running = bytes.fromhex(snap["timer_running"])
+            frac = snap["timer_frac_ns"]
+        except (KeyError, TypeError, ValueError) as err:
+            raise StateError(f"scan state snapshot is malformed ({err!r})") from None
+        if len(edges) != len(self.edges):
+            raise StateError(
+                f"scan state snapshot: {len(edges)} edge memories, the loaded program has "
+                f"{len(self.edges)}"
+            )
+        if len(running) != TIMER_COUNT or not (
+            isinstance(frac, list)
+            and len(frac) == TIMER_COUNT
+            and all(type(v) is int and v >= 0 for v in frac)
+        ):
+            raise StateError(f"scan state snapshot: timers must be {TIMER_COUNT} entries")
+        self.edges[:] = edges
+        self.timer_frac_ns[:] = frac
+        self.timer_running[:] = running
 
 
 class OperationError:

@@ -9,13 +9,17 @@ general, M0-M499 general), the register contract's alarm bits, and the gripper c
 from __future__ import annotations
 
 import copy
+import json
 import pickle
+import re
+from typing import Any
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from emulator.cell import Cell
+from emulator.errors import StateError
 from tests.emulator.test_cell_support import (
     GRIPPER_CLOSE_MS,
     SCAN_NS,
@@ -134,6 +138,71 @@ def test_restoring_a_snapshot_rewinds() -> None:
     cell.restore(snap)
     assert positions(cell) == (0, 0, 0, 0) and not flag(cell, "st_moving")
     assert pickle.dumps(cell.snapshot()) == pickle.dumps(snap)
+
+
+def test_a_snapshot_survives_json_and_continues_identically() -> None:
+    original = homed_cell()
+    _start_move(original)
+    original.step(700)  # mid-move
+    text = json.dumps(original.snapshot())  # plain data: JSON takes it as it is
+    fresh = Cell()
+    fresh.restore(json.loads(text))
+    assert json.loads(text) == original.snapshot()
+    original.step(1_000)
+    fresh.step(1_000)
+    # (compared as JSON text: exact floats, -0.0 included; pickle would also compare which
+    # equal strings are the same object)
+    assert json.dumps(fresh.snapshot()) == json.dumps(original.snapshot())
+    assert positions(fresh) == (60_000, -20_000, 15_000, 20_000)
+
+
+def _broken(snap: dict[str, Any], path: tuple[str, ...], value: Any) -> dict[str, Any]:
+    bad = copy.deepcopy(snap)
+    node = bad
+    for key in path[:-1]:
+        node = node[key]
+    if value is _DELETE:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    return bad
+
+
+_DELETE = object()
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "says"),
+    [
+        (("cpu", "memory", "d"), "00" * 5, "table 'd' has 5 bytes, not 17024"),
+        (("cpu", "memory", "m"), "02" + "00" * 8511, "table 'm' has a bit not 0 or 1"),
+        (("cpu", "memory", "x"), "not hex", "table 'x' is not a hex string"),
+        (("cpu", "memory", "r"), _DELETE, "no table 'r'"),
+        (("cpu", "scan_state", "edges"), "", "edge memories"),
+        (("drives", "w"), {"name": "w"}, "drive w"),
+        (("robot", "motor_enc"), [1, 2], "robot"),
+        (("now_ns",), "soon", "malformed snapshot"),
+    ],
+)
+def test_a_malformed_snapshot_is_refused_and_changes_nothing(
+    path: tuple[str, ...], value: Any, says: str
+) -> None:
+    """Each part broken in turn, the later parts (drives, robot) after the earlier ones were
+    already applied: StateError naming it, and the cell exactly as before, still running."""
+    cell = homed_cell()
+    _start_move(cell)
+    cell.step(300)
+    before = cell.snapshot()
+    bad = _broken(homed_snapshot(), path, value)
+    with pytest.raises(StateError, match=re.escape(says)):
+        cell.restore(bad)
+    assert pickle.dumps(cell.snapshot()) == pickle.dumps(before)
+    twin = Cell()
+    twin.restore(before)
+    cell.step(1_500)
+    twin.step(1_500)
+    assert pickle.dumps(cell.snapshot()) == pickle.dumps(twin.snapshot())
+    assert positions(cell) == (60_000, -20_000, 15_000, 20_000)
 
 
 # ---- gripper ----------------------------------------------------------------------------
