@@ -214,16 +214,18 @@ class MRJ4A(DriveStateMachine):
             return
         # Servo on: accept the command pulses (exact: the gear's remainder stays in cmd_num).
         i = self._in
-        if i.lsp and i.lsn:
-            s.last_net_pls = net
-            c0 = c1 = s.cmd_base_enc + s.cmd_num // self._cdv
-            if net:
-                s.cum_command_pls += net
-                s.cmd_num += net * self._gear_step
-                c1 = s.cmd_base_enc + s.cmd_num // self._cdv
-            e0 = c0 - p0
-        else:
-            c0, c1, e0 = self._accept_at_stroke_end(net, p0)
+        stroke_end = not (i.lsp and i.lsn)
+        if stroke_end:
+            net = self._stroke_end_net(net)
+        s.last_net_pls = net
+        c0 = c1 = s.cmd_base_enc + s.cmd_num // self._cdv
+        if net:
+            s.cum_command_pls += net
+            s.cmd_num += net * self._gear_step
+            c1 = s.cmd_base_enc + s.cmd_num // self._cdv
+        e0 = c0 - p0
+        if stroke_end:
+            c0, c1, e0 = self._stroke_end_droop(c0, c1, e0, p0)
         # The position loop moves the shaft; turn: the time in the interval where the shaft
         # reversed, else -1.
         if s.blocked or (e0 == 0.0 and c1 == c0):

@@ -262,23 +262,20 @@ class DriveStateMachine:
         self._written()
         self._s.blocked = blocked
 
-    def _accept_at_stroke_end(self, net: int, p0: float) -> tuple[int, int, float]:
-        """advance()'s command step with LSP or LSN open (HW LSP/LSN): pulses toward the open
-        end are ignored, and a droop toward it is dropped (sudden stop). Returns the command
-        before and after, and the droop at the start (c0, c1, e0)."""
-        s, i = self._s, self._in
+    def _stroke_end_net(self, net: int) -> int:
+        """advance()'s command count with LSP or LSN open (HW LSP/LSN): pulses toward the
+        open end are ignored."""
+        i = self._in
         if (net > 0 and not i.lsp) or (net < 0 and not i.lsn):
-            net = 0
-        s.last_net_pls = net
-        c0 = c1 = s.cmd_base_enc + s.cmd_num // self._cdv
-        if net:
-            s.cum_command_pls += net
-            s.cmd_num += net * self._gear_step
-            c1 = s.cmd_base_enc + s.cmd_num // self._cdv
-        e0 = c0 - p0
-        d = self._dir
+            return 0
+        return net
+
+    def _stroke_end_droop(self, c0: int, c1: int, e0: float, p0: float) -> tuple[int, int, float]:
+        """advance()'s command step with LSP or LSN open, after the count was taken: a droop
+        toward the open end is dropped (sudden stop). Returns (c0, c1, e0) as they stand."""
+        i, d = self._in, self._dir
         if (not i.lsp and d * e0 > 0) or (not i.lsn and d * e0 < 0):
             self._follow_feedback()  # sudden stop at a stroke end: droop dropped
-            c0 = c1 = s.cmd_base_enc
+            c0 = c1 = self._s.cmd_base_enc
             e0 = c0 - p0
         return c0, c1, e0

@@ -18,13 +18,9 @@ from hypothesis import strategies as st
 from emulator.mrj4a import MRJ4A, DriveParams, DriveState
 from emulator.mrj4a_motion import follow, z_window_hit
 from emulator.signals import LineSignal
-from tests.emulator.test_mrj4a import make, run  # the same drive set-up and stepping
+from tests.emulator.test_mrj4a import FWD, MS, REV, N, make, run  # the same set-up
 
-N = 4_194_304  # encoder pulses per revolution
-MS = 1_000_000  # ns
 KP = 37.0
-FWD = LineSignal(0, True)  # sign line ON = forward (pulse + sign, positive logic)
-REV = LineSignal(0, False)
 IDLE = LineSignal()
 BASE = 10 * N  # a whole number of revolutions from 0 (the tests also run at −BASE)
 
