@@ -8,7 +8,6 @@ the defaults below, which are those of docs/cell.md. Every key is validated by
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -179,7 +178,7 @@ def _read_start(t: Table, axes: Axes, switches: SwitchLayout) -> StartPosition:
         t.rule(
             key,
             v,
-            s.hard_min < v < s.hard_max and math.isfinite(v),
+            s.hard_min < v < s.hard_max,  # (t.float refuses non-finite values)
             f"must lie between the hard stops ({s.hard_min}, {s.hard_max})",
         )
         values[key] = v

@@ -336,15 +336,8 @@ class MRJ4A(DriveStateMachine):
     @property
     def inp(self) -> bool:
         """|droop| ≤ PA10 command pulses (compared exactly in encoder pulses), servo on.
-        (outputs()[1]; read from advance()'s tuple when there is one: cheaper.)"""
-        out = self._out
-        if out is not None:
-            return out[1]
-        s = self._s
-        if s.state is not _SERVO_ON:
-            return False
-        droop = s.cmd_base_enc + s.cmd_num // self._cdv - floor(s.position_f + 0.5)
-        return abs(droop) * self._cdv <= self._inp_limit
+        (outputs()[1].)"""
+        return self.outputs()[1]
 
     @property
     def zsp(self) -> bool:
@@ -354,11 +347,7 @@ class MRJ4A(DriveStateMachine):
     @property
     def alm(self) -> bool:
         """The ALM output as wired: ON = no alarm (normally closed; OFF also when unpowered)."""
-        out = self._out
-        if out is not None:
-            return out[2]
-        s = self._s
-        return s.state is not _OFF and s.alarm is None
+        return self.outputs()[2]
 
     @property
     def op(self) -> bool:

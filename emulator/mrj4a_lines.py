@@ -35,7 +35,7 @@ def decode_lines(
     the sign before it pulses). Positive logic counts OFF→ON edges, negative logic ON→OFF, so
     a complete pulse counts once in either logic and a rest-level change counts only with the
     matching polarity."""
-    form, negative = pa13 & 0xF, bool(pa13 & 0xF0)
+    form, negative = pa13_form(pa13), bool(pa13 & 0xF0)
     if form == PA13_FORM_AB:
         return _decode_ab(negative, prev_pp, prev_np, pp, np)
     stray_pp = int(pp.level != prev_pp and pp.level != negative)

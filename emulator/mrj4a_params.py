@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from emulator.celldesc import MRJ4_PA05_MAX, MRJ4_PA05_MIN
 from emulator.errors import ParameterError
 
 ENCODER_PULSES_PER_REV = 4_194_304  # 22-bit encoder (HW, R: the seed states it)
@@ -55,8 +56,10 @@ def _check_pa13(value: int) -> None:
 
 
 def _check_pa05(value: int) -> None:
-    if value != 0 and not 1000 <= value <= 1_000_000:
-        raise ParameterError(f"PA05={value}: allowed 0 (use PA06/PA07) or 1000..1000000")
+    if value != 0 and not MRJ4_PA05_MIN <= value <= MRJ4_PA05_MAX:
+        raise ParameterError(
+            f"PA05={value}: allowed 0 (use PA06/PA07) or {MRJ4_PA05_MIN}..{MRJ4_PA05_MAX}"
+        )
 
 
 # name -> validator; the table set_parameter() and DriveParams() both use (HW rows, R ranges).

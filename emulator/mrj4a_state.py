@@ -130,7 +130,7 @@ class DriveStateMachine:
     EM2, alarms, reset and control power (fired through TRANSITIONS), place_shaft, the blocked
     fault, and the command step at an open stroke end (the rare case of advance()). Kept apart
     from the per-interval integration in mrj4a.py, which it shares `_s`, `_in`, `name` and
-    the gear (set by MRJ4A._derive) with.
+    `_dir` (set by MRJ4A._derive) with.
 
     MRJ4A.advance() keeps two caches here: `_out`, the outputs() tuple (None: work it out),
     and `_rest`, the same tuple object while the shaft is servo-locked at rest (so `_out is
@@ -142,8 +142,6 @@ class DriveStateMachine:
     _in: DriveInputs
     _out: tuple[bool, bool, bool, bool] | None
     _rest: object = object()  # never an outputs() tuple until advance() finds it at rest
-    _cdv: int
-    _gear_step: int
     _dir: int
 
     def _written(self) -> None:

@@ -20,8 +20,8 @@ from typing import Any
 
 from emulator.celldesc import Axes, Geometry, LinearAxis, RotaryAxis
 from emulator.errors import ConfigError, StateError
+from emulator.mrj4a_params import ENCODER_PULSES_PER_REV  # the motors' encoders
 
-ENCODER_PULSES_PER_REV = 4_194_304  # MR-J4 22-bit encoder (HARDWARE.md, R)
 AXIS_NAMES = ("x", "y", "z", "w")
 # Default placement in Z-phase pitches (one motor revolution, in joint units), all R; see
 # docs/drive.md "Switch placement". The DOG spans −0.1..+0.4 pitch around joint 0 (x, 20 mm

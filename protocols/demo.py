@@ -18,6 +18,7 @@ from typing import Any
 from emulator import contract
 from emulator.cell import AXES, Cell
 from emulator.cellfile import load_cell
+from emulator.plc.positioning_devices import M_BUSY, m_block
 from hmi.client import PlcClient
 from hmi.job import ProgressBar, run_job
 from hmi.plan import plan_job
@@ -28,8 +29,9 @@ HOME_TIMEOUT_S = 600.0  # PlcClient.home's default, in simulated-time terms
 
 DEMO_FREE_POLL_S = 0.001  # wall seconds between HMI polls at --speed max (ours)
 
-# Busy flags of the pulse outputs, per axis: M8340 (Y000), M8350 (Y001), M8360 (Y002).
-_BUSY_M = {"x": 8340, "z": 8350, "y": 8360}
+# Busy flags of the pulse outputs, per axis: M8340 (Y000), M8350 (Y001), M8360 (Y002);
+# x → Y000, z → Y001, y → Y002 as emulator/wiring.py wires them.
+_BUSY_M = {a: m_block(channel) + M_BUSY for a, channel in (("x", 0), ("z", 1), ("y", 2))}
 
 
 @dataclass(slots=True)

@@ -163,16 +163,19 @@ def find_area(table: Table, address: int) -> Area | None:
 # ---- device name → Modbus address (for the HMI client and for people) ----
 
 
+# Plain T/C as a bit is the contact, as a word the current value.
+_BIT_KIND = {"T": "TS", "C": "CS"}
+_WORD_KIND = {"T": "TN", "C": "CN"}
+
+
 def _ref(device: str | DeviceRef) -> DeviceRef:
-    ref = parse_device(device) if isinstance(device, str) else device
-    # Plain T/C as a bit is the contact, as a word the current value; callers pick the table.
-    return ref
+    return parse_device(device) if isinstance(device, str) else device
 
 
 def bit_address(device: str | DeviceRef, table: Table = Table.COILS) -> int:
     """Coil (or discrete-input) address of a bit device: bit_address("Y010") == 0x3308."""
     ref = _ref(device)
-    kind = {"T": "TS", "C": "CS"}.get(ref.kind, ref.kind)
+    kind = _BIT_KIND.get(ref.kind, ref.kind)
     for area in TABLES[table]:
         if area.kind == kind and area.first_index <= ref.index <= area.last_index:
             return area.start + ref.index - area.first_index
@@ -185,7 +188,7 @@ def register_address(device: str | DeviceRef) -> int:
     register_address("D8340") == 0x1F40 + 340. Bit devices: use packed_register_address.
     """
     ref = _ref(device)
-    kind = {"T": "TN", "C": "CN"}.get(ref.kind, ref.kind)
+    kind = _WORD_KIND.get(ref.kind, ref.kind)
     for area in HOLDING_REGISTERS:
         if area.encoding is _P or area.kind != kind:
             continue
@@ -198,7 +201,7 @@ def register_address(device: str | DeviceRef) -> int:
 def packed_register_address(device: str | DeviceRef) -> tuple[int, int]:
     """(register address, bit number) of a bit device in the packed register areas."""
     ref = _ref(device)
-    kind = {"T": "TS", "C": "CS"}.get(ref.kind, ref.kind)
+    kind = _BIT_KIND.get(ref.kind, ref.kind)
     for area in HOLDING_REGISTERS:
         if area.encoding is _P and area.kind == kind and area.first_index <= ref.index:
             offset = ref.index - area.first_index

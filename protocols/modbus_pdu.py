@@ -19,10 +19,10 @@ from protocols.modbus_map import (
     FC17_MAX_WRITE,
     FUNCTIONS,
     SLAVE_ID,
-    TABLES,
     Area,
     Encoding,
     Table,
+    find_area,
 )
 
 log = logging.getLogger(__name__)
@@ -89,14 +89,9 @@ def _segments(table: Table, start: int, count: int, *, write: bool) -> list[tupl
     mapped (or, for writes, not writable)."""
     out: list[tuple[Area, int, int]] = []
     address, stop = start, start + count
-    areas = TABLES[table]
     while address < stop:
-        for area in areas:
-            if area.start <= address < area.stop:
-                break
-        else:
-            raise ModbusException(ILLEGAL_DATA_ADDRESS)
-        if write and not area.writable:
+        area = find_area(table, address)
+        if area is None or (write and not area.writable):
             raise ModbusException(ILLEGAL_DATA_ADDRESS)
         n = min(stop, area.stop) - address
         out.append((area, address - area.start, n))
@@ -225,27 +220,23 @@ def _fc_write_register(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes
     return bytes(pdu)
 
 
-def _fc_write_coils(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes:
+_WRITE_TABLES = {  # (table, writer, bits per item: byte count is quantity × bits, rounded up)
+    0x0F: (Table.COILS, _write_bits, 1),
+    0x10: (Table.HOLDING_REGISTERS, _write_registers, 16),
+}
+
+
+def _fc_write_multiple(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes:
+    """FC 0F (coils) and 10 (registers): spec 6.11-6.12, same request layout; the reply
+    echoes start address and quantity."""
     if len(pdu) < 6:
         raise ModbusException(ILLEGAL_DATA_VALUE)
     start, quantity, byte_count = _u16(pdu, 1), _u16(pdu, 3), pdu[5]
-    _check_quantity(0x0F, quantity)
-    if byte_count != (quantity + 7) // 8 or len(pdu) != 6 + byte_count:
+    _check_quantity(pdu[0], quantity)
+    table, write, bits = _WRITE_TABLES[pdu[0]]
+    if byte_count != (quantity * bits + 7) // 8 or len(pdu) != 6 + byte_count:
         raise ModbusException(ILLEGAL_DATA_VALUE)
-    segs = _segments(Table.COILS, start, quantity, write=True)
-    _write_bits(memory, segs, pdu[6:])
-    return bytes(pdu[:5])
-
-
-def _fc_write_registers(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes:
-    if len(pdu) < 6:
-        raise ModbusException(ILLEGAL_DATA_VALUE)
-    start, quantity, byte_count = _u16(pdu, 1), _u16(pdu, 3), pdu[5]
-    _check_quantity(0x10, quantity)
-    if byte_count != 2 * quantity or len(pdu) != 6 + byte_count:
-        raise ModbusException(ILLEGAL_DATA_VALUE)
-    segs = _segments(Table.HOLDING_REGISTERS, start, quantity, write=True)
-    _write_registers(memory, segs, pdu[6:])
+    write(memory, _segments(table, start, quantity, write=True), pdu[6:])
     return bytes(pdu[:5])
 
 
@@ -297,8 +288,8 @@ _HANDLERS = {
     0x05: _fc_write_coil,
     0x06: _fc_write_register,
     0x08: _fc_diagnostics,
-    0x0F: _fc_write_coils,
-    0x10: _fc_write_registers,
+    0x0F: _fc_write_multiple,
+    0x10: _fc_write_multiple,
     0x11: _fc_report_slave_id,
     0x16: _fc_mask_write,
     0x17: _fc_read_write,

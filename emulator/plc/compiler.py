@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from emulator.plc.compiler_expr import Emitter
-from emulator.plc.compiler_ops import emit_applied
+from emulator.plc.compiler_ops import emit_applied, make_helper
 from emulator.plc.devices import DeviceMemory
 from emulator.plc.il import Program
 from emulator.plc.il_spec import Group
@@ -51,8 +51,6 @@ class CompiledProgram:
         units: Mapping[int, SpecialUnit],
     ) -> ScanFunction:
         """Make the scan function for this memory/state. `scan(dt_ns)` runs the program once."""
-        from emulator.plc.compiler_ops import make_helper
-
         if len(state.edges) != self.edge_count:
             state.edges[:] = bytes(self.edge_count)
         helpers = [

@@ -72,8 +72,7 @@ class FX3UCpu:
         program's edge memories start cleared.
         """
         compiled = compile_program(parse_program(text, file=file))
-        state = ScanState()
-        state.edges = bytearray(compiled.edge_count)
+        state = ScanState()  # bind() sizes its edge memories (all cleared)
         state.timer_frac_ns[:] = self._state.timer_frac_ns  # timers keep their values
         state.timer_running[:] = self._state.timer_running
         fn = compiled.bind(self.memory, state, self.positioning, self.units)
@@ -146,7 +145,7 @@ class FX3UCpu:
         mem = self.memory
         update_clocks(mem, now_ns)
         fn = self._scan_fn
-        if fn is not None and self._powered and self._run_switch:  # self.running, inlined
+        if fn is not None and self._run_switch:  # self.running, inlined (powered: checked)
             last = self._last_now_ns
             dt_ns = 0 if last is None else now_ns - last
             self._last_now_ns = now_ns

@@ -45,7 +45,7 @@ def update_clocks(mem: DeviceMemory, now_ns: int) -> None:
     m[_C3] = now_ns % _P3 < _H3
 
 
-def clear_at_stop(mem: DeviceMemory, timer_frac_ns: list[int] | None = None) -> None:
+def clear_at_stop(mem: DeviceMemory, timer_frac_ns: list[int]) -> None:
     """RUN -> STOP. Y outputs always go OFF (choice: the physical outputs of a stopped FX3U are
     OFF; the retained Y image of M8033 is not modelled). Unless M8033 is ON, the general
     (non-latched) M, S, T, C and D are cleared too (HARDWARE.md: general D cleared at
@@ -63,8 +63,7 @@ def clear_at_stop(mem: DeviceMemory, timer_frac_ns: list[int] | None = None) -> 
         if i not in RETENTIVE_TIMERS:
             mem.ts[i] = 0
             mem.tn[i] = 0
-            if timer_frac_ns is not None:
-                timer_frac_ns[i] = 0
+            timer_frac_ns[i] = 0
     for i in range(C_COUNT):
         if not _in(i, latch.c):
             mem.cs[i] = 0

@@ -251,7 +251,8 @@ class DeviceMemory:
     def snapshot(self) -> dict[str, Any]:
         """Plain, JSON-ready data: bit tables as hex strings of their 0/1 bytes, word tables
         as hex strings of their little-endian bytes, C200-C255 as a list of ints."""
-        out: dict[str, Any] = {name: self._bit_tables()[name].hex() for name in _BIT_NAMES}
+        tables = self._bit_tables()
+        out: dict[str, Any] = {name: tables[name].hex() for name in _BIT_NAMES}
         for name in _WORD_NAMES:
             out[name] = _le_bytes(getattr(self, name)).hex()
         out["c32"] = list(self.c32)

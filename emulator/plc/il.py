@@ -53,9 +53,6 @@ class Instruction:
     def group(self) -> Group:
         return self.spec.group
 
-    def where(self) -> str:
-        return f"{self.file}:{self.line}:{self.column}"
-
 
 @dataclass(frozen=True, slots=True)
 class Program:
@@ -134,16 +131,12 @@ def _check_operand_rules(inst: Instruction) -> None:
     ops = inst.operands
     base = inst.base
     if base == "OUT" and len(ops) == 2:
-        preset = ops[1]
-        if preset.is_const and ops[0].kind == "TS" and preset.value < 0:
-            raise _fail(inst, f"timer preset {preset.text} must be K0-K32767", preset)
-        if (
-            preset.is_const
-            and ops[0].kind == "CS"
-            and ops[0].value < C32_FIRST
-            and (preset.value < 0)
-        ):
-            raise _fail(inst, f"16-bit counter preset {preset.text} must be K0-K32767", preset)
+        target, preset = ops
+        if preset.is_const and preset.value < 0:
+            if target.kind == "TS":
+                raise _fail(inst, f"timer preset {preset.text} must be K0-K32767", preset)
+            if target.kind == "CS" and target.value < C32_FIRST:
+                raise _fail(inst, f"16-bit counter preset {preset.text} must be K0-K32767", preset)
     if base == "ZRST":
         a, b = ops
         if a.kind != b.kind:

@@ -1,7 +1,7 @@
 """The IL dialect's instruction table and FX3U operand rules (docs/il.md is their prose form).
 
 Everything that decides which mnemonics exist and which device kinds an operand may name
-lives here, as data: `SPECS` maps each base mnemonic to its operand roles and whether the
+lives here, as data: `_SPECS` lists each base mnemonic with its operand roles and whether the
 D (32-bit) prefix and P (pulse-executed) suffix apply. `resolve_operand` turns one operand
 token into an `Operand` for a role or raises `OperandError` with the reason.
 
@@ -57,7 +57,6 @@ class Spec:
     roles: tuple[str, ...]
     allow_d: bool = False  # D prefix: 32-bit operation
     allow_p: bool = False  # P suffix: executes once on the drive's rising edge
-    only_d: bool = False  # exists only as the D form (e.g. DSZR has no D prefix; see below)
     digits: bool = False  # src/dst operands may be KnX, KnY, KnM, KnS (digit designation)
 
 
@@ -152,8 +151,6 @@ COMPARE_OPS = ("=", "<>", ">", "<", ">=", "<=")
 for _lead, _group in (("LD", Group.LOAD), ("AND", Group.SERIES), ("OR", Group.PARALLEL)):
     for _op in COMPARE_OPS:
         _SPECS.append(Spec(_lead + _op, _group, ("src", "src"), allow_d=True, digits=True))
-
-SPECS: dict[str, Spec] = {s.base: s for s in _SPECS}
 
 POSITIONING = frozenset({"PLSY", "DRVI", "DRVA", "PLSV", "DSZR"})
 

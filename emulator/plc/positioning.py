@@ -20,15 +20,13 @@ from __future__ import annotations
 from typing import Any
 
 from emulator.errors import DeviceError, StateError
-from emulator.plc.devices import DeviceMemory, to_s32
+from emulator.plc.devices import DeviceMemory
 from emulator.plc.ports import PositioningRequest, PositioningResult
 from emulator.plc.positioning_devices import (
     CHANNEL_STRIDE,
     CHANNELS,
-    D_BASE,
     D_CURRENT,
     M_ACTIVE,
-    M_BASE,
     M_BUSY,
     M_CLEAR_ENABLE,
     M_FORWARD_LIMIT,
@@ -40,7 +38,8 @@ from emulator.plc.positioning_devices import (
     PLSV_MAX_SPEED_HZ,
     PLSY_MIN_FREQ_HZ,
     POSITIONING_DEFAULT_WORDS,
-    POSITIONING_DEFAULTS,
+    d_block,
+    m_block,
     read_ramp,
 )
 from emulator.plc.positioning_state import (
@@ -62,8 +61,7 @@ from emulator.plc.zero_return import Phase, start_zero_return, step_zero_return,
 from emulator.profile import Ramp, pulse_line
 from emulator.signals import IDLE, LineSignal
 
-# Channel, Job and Outcome live in positioning_state, the device tables in positioning_devices.
-__all__ = ["CHANNELS", "POSITIONING_DEFAULTS", "Channel", "Job", "Outcome", "PulseOutputs"]
+__all__ = ["PulseOutputs"]
 
 _DRIVE = frozenset({"DRVI", "DDRVI", "DRVA", "DDRVA"})
 _PLSY = frozenset({"PLSY", "DPLSY"})
@@ -79,8 +77,8 @@ _PLSV_JOB = Job.VARIABLE_SPEED
 
 _IDLE3 = (IDLE, IDLE, IDLE)
 _CHANNEL_NUMBERS = frozenset(range(CHANNELS))
-_M_BASES = tuple(M_BASE + CHANNEL_STRIDE * n for n in range(CHANNELS))  # M8340, M8350, M8360
-_D_BASES = tuple(D_BASE + CHANNEL_STRIDE * n + D_CURRENT for n in range(CHANNELS))
+_M_BASES = tuple(m_block(n) for n in range(CHANNELS))  # M8340, M8350, M8360
+_D_BASES = tuple(d_block(n) + D_CURRENT for n in range(CHANNELS))  # D8340, D8350, D8360
 
 
 class PulseOutputs:
@@ -107,10 +105,9 @@ class PulseOutputs:
         mem = self._memory
         for reg, word in POSITIONING_DEFAULT_WORDS.items():
             mem.d[reg] = word
-        for ch in range(CHANNELS):
-            mem.set_s32("D", D_BASE + CHANNEL_STRIDE * ch + D_CURRENT, 0)
-            m = M_BASE + CHANNEL_STRIDE * ch
-            mem.m[m : m + CHANNEL_STRIDE] = bytes(CHANNEL_STRIDE)
+        for db, mb in zip(_D_BASES, _M_BASES, strict=True):
+            mem.set_s32("D", db, 0)
+            mem.m[mb : mb + CHANNEL_STRIDE] = bytes(CHANNEL_STRIDE)
 
     def power_off(self) -> None:
         """Everything stops; the current values (general special D) are lost."""
@@ -170,7 +167,7 @@ class PulseOutputs:
     def _start(self, key: int, req: PositioningRequest, ch: Channel, rec: KeyState) -> None:
         n = req.channel
         m = self._memory.m
-        mb = M_BASE + CHANNEL_STRIDE * n
+        mb = _M_BASES[n]
         kind = req.instruction
         if kind not in _PLSY and kind not in _DRIVE and kind not in _PLSV and kind != "DSZR":
             raise StateError(f"{kind!r} is not a positioning instruction")
@@ -347,7 +344,7 @@ class PulseOutputs:
 
     def _update_flags(self, n: int, ch: Channel) -> None:
         """M8340/M8348 from the channel's state, after it changed."""
-        mb = M_BASE + CHANNEL_STRIDE * n
+        mb = _M_BASES[n]
         busy = ch.in_use
         self._memory.m[mb + M_BUSY] = busy
         self._memory.m[mb + M_ACTIVE] = busy and ch.job is not _PLSY_JOB
@@ -356,15 +353,10 @@ class PulseOutputs:
     # ---- observation ----
     def current_value(self, n: int) -> int:
         """Channel n's current value register, pulses (D8341,D8340 for Y000)."""
-        d = D_BASE + CHANNEL_STRIDE * n
-        return to_s32(self._memory.d[d] | (self._memory.d[d + 1] << 16))
+        return self._memory.get_s32("D", d_block(n) + D_CURRENT)
 
     def _set_current_value(self, n: int, value: int) -> None:
-        self._memory.set_s32("D", D_BASE + CHANNEL_STRIDE * n + D_CURRENT, value)
-
-    def channel(self, n: int) -> Channel:
-        """Channel n's state (read it; do not mutate)."""
-        return self._channels[n]
+        self._memory.set_s32("D", _D_BASES[n], value)
 
     # ---- snapshot ----
     def snapshot(self) -> dict[str, Any]:

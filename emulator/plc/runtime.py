@@ -240,13 +240,15 @@ NEVER_IDLE = _NeverIdle()
 
 
 class PositioningCall:
-    """One positioning instruction: calls the port every scan and writes the results back.
+    """One positioning instruction: passes each call to the port and writes the results back.
 
-    With `skip_idle` (default: exactly when the port is an `IdleAwarePort`) a call that is not
-    energized, after a previous call that was not energized either and with the port's `epoch`
-    unchanged, is not passed to the port: the CPU writes the "nothing" result (M8029 = M8329 =
-    0) itself. That is the port's own answer then (see `IdleAwarePort`), so nothing changes
-    but the time taken: most positioning instructions are idle most scans."""
+    With `skip_idle` (default: exactly when the port is an `IdleAwarePort`) the call keeps
+    `idle_epoch`: the port's epoch after a call that was not energized, else None. The compiled
+    scan tests it (compiler_ops._emit_positioning): a call that is not energized, after one
+    that was not either and with the port's `epoch` unchanged, is not made; the scan writes the
+    "nothing" result (M8029 = M8329 = 0) itself. That is the port's own answer then (see
+    `IdleAwarePort`), so nothing changes but the time taken: most positioning instructions are
+    idle most scans."""
 
     __slots__ = (
         "_channel",
@@ -303,12 +305,6 @@ class PositioningCall:
         self.idle_epoch: int | None = None
 
     def __call__(self, energized: int, frequency_hz: int = 0, pulses: int = 0) -> None:
-        idle_port = self._idle_port  # (None also when there is no port)
-        if not energized and idle_port is not None and idle_port.epoch == self.idle_epoch:
-            m = self._m
-            m[M_COMPLETE] = 0  # PositioningResult(): see IdleAwarePort
-            m[M_ABNORMAL] = 0
-            return
         port = self._port
         if port is None:
             self._m[M_COMPLETE] = 0
@@ -327,5 +323,6 @@ class PositioningCall:
         m[M_ABNORMAL] = 1 if res.abnormal else 0
         if res.direction is not None and self._dir_table is not None:
             self._dir_table[self._dir_index] = 1 if res.direction else 0
+        idle_port = self._idle_port
         if idle_port is not None:
             self.idle_epoch = None if energized else idle_port.epoch
