@@ -4,7 +4,7 @@
     python benchmarks/bench_cell.py --boxes 3  # a shorter job
     python benchmarks/bench_cell.py --no-profile
 
-Driven in lockstep through the register contract (emulator.lockstep), exactly as the tests do;
+Driven in lockstep through the register contract (hmi.lockstep), exactly as the tests do;
 the exactness check (every box at its pulse coordinate, encoder within PA10) runs as well, so
 the figure is for the exact model, not a shortcut.
 """
@@ -17,10 +17,10 @@ import io
 import pstats
 import time
 
+from cellspec.loader import load_cell
 from emulator.cell import Cell
-from emulator.cellfile import load_cell
-from emulator.lockstep import LockstepDriver
 from hmi.linkage import link
+from hmi.lockstep import LockstepDriver
 from hmi.plan import plan_job
 
 

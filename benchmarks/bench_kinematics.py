@@ -17,7 +17,7 @@ import time
 import numpy as np
 from scipy.optimize import least_squares
 
-from emulator.cellfile import load_cell
+from cellspec.loader import load_cell
 from hmi.kinematics import Kinematics
 
 

@@ -7,7 +7,7 @@ on each). Ours serves requests at END of scan, so one sequential connection is b
 one request per scan; the report gives the fraction of that bound reached.
 
     python benchmarks/bench_modbus.py [--quick] [--seconds 5] [--clients 16] [--scan-ms 1]
-        [--cell]                  # serve the real cell (protocols.app.build_cell) instead
+        [--cell]                  # serve the real cell (palletizer.serve.build_cell) instead
         [--core module:factory]   # or any callable returning a Scannable
         [--speed 1.0|free] [--loop precise|default] [--rounds 3]
 """
@@ -42,11 +42,11 @@ def _serve_ours(
     port: int, scan_ns: int, core_spec: str | None, speed: float | None, loop: str
 ) -> None:
     from protocols.modbus_server import ModbusServer
-    from protocols.runtime import CellRuntime, CountingCore, Scannable, precise_event_loop
+    from protocols.pacing import CellRuntime, CountingCore, Scannable, precise_event_loop
 
     core: Scannable
     if core_spec == "cell":
-        from protocols.app import build_cell
+        from palletizer.serve import build_cell
 
         core = build_cell(None, None)  # the packaged cell description and palletizer.il
     elif core_spec:
@@ -245,7 +245,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds per server")
     parser.add_argument("--scan-ms", type=float, default=1.0)
     parser.add_argument("--core", default=None, help="module:factory returning a Scannable")
-    parser.add_argument("--cell", action="store_true", help="serve the real cell (protocols.app)")
+    parser.add_argument(
+        "--cell", action="store_true", help="serve the real cell (palletizer.serve)"
+    )
     parser.add_argument("--speed", default="1.0", help="our runtime's speed factor, or 'free'")
     parser.add_argument(
         "--loop", choices=["precise", "default"], default="precise", help="our event loop"

@@ -21,12 +21,12 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from emulator import contract
+from cellspec.loader import load_cell
 from emulator.cell import Cell
-from emulator.cellfile import load_cell
-from emulator.lockstep import LockstepDriver
 from hmi.linkage import link
+from hmi.lockstep import LockstepDriver
 from hmi.plan import plan_job
+from protocols import contract
 
 SCANS = 200
 

@@ -12,10 +12,10 @@ import argparse
 import hashlib
 import json
 
+from cellspec.loader import load_cell
 from emulator.cell import Cell
-from emulator.cellfile import load_cell
-from emulator.lockstep import LockstepDriver
 from hmi.linkage import link
+from hmi.lockstep import LockstepDriver
 from hmi.plan import plan_job
 
 

@@ -46,7 +46,7 @@ def main() -> None:
     run("Modbus throughput and latency (issue 4)", [py, str(HERE / "bench_modbus.py"), *quick])
     out = run(
         "demo at --speed max (issue 4)",
-        [py, "-m", "hmi.cli", "demo", "--json", *(["--boxes", "9"] if args.quick else [])],
+        [py, "-m", "palletizer.cli", "demo", "--json", *(["--boxes", "9"] if args.quick else [])],
     )
     try:
         summary = json.loads(out)

@@ -28,7 +28,7 @@ from fractions import Fraction
 from math import ceil, isqrt, lcm
 from typing import Any
 
-from emulator.errors import ParameterError, StateError
+from cellspec.errors import ParameterError, StateError
 from emulator.signals import IDLE, LineSignal
 
 NS_PER_S = 1_000_000_000

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from emulator.errors import StateError
+from cellspec.errors import StateError
 
 Snapshot = dict[str, Any]
 

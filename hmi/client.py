@@ -1,7 +1,7 @@
 """The HMI's view of the PLC: the register contract over Modbus TCP, nothing else.
 
 Everything here goes through Modbus requests to the addresses of `protocols.modbus_map` and the
-devices of `emulator.contract`, so it drives a real FX3U running the same program just the same.
+devices of `protocols.contract`, so it drives a real FX3U running the same program just the same.
 
 Rules that matter to an operator:
 - a command is written once. If the connection fails while a command is in flight the client
@@ -23,8 +23,8 @@ from typing import Any, Self
 from pymodbus.client import AsyncModbusTcpClient
 from pymodbus.exceptions import ModbusException
 
-from emulator import contract
-from emulator.errors import PalletizerError
+from cellspec.errors import PalletizerError
+from protocols import contract
 from protocols.modbus_map import bit_address, register_address
 
 Pulses4 = tuple[int, int, int, int]

@@ -15,10 +15,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TextIO
 
-from emulator import contract
 from hmi.client import HmiError, PlcClient, Pulses4
 from hmi.linkage import link
 from hmi.plan import Job
+from protocols import contract
 
 MOVE_TIMEOUT_MIN_S = 10.0
 GRIP_TIMEOUT_S = 10.0  # gripper close/open, sensor confirmed (the client's default)

@@ -29,14 +29,14 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from emulator.celldesc import (
+from cellspec.description import (
     FX3U_POSITION_LIMIT_PLS,
     Axes,
     CellDescription,
     Geometry,
     RotaryAxis,
 )
-from emulator.errors import UnreachableError
+from cellspec.errors import UnreachableError
 
 FloatArray = npt.NDArray[np.float64]
 ArrayLike = npt.ArrayLike

@@ -19,8 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from emulator.celldesc import FX3U_FREQ_MAX_HZ, FX3U_FREQ_MIN_HZ, FX3U_POSITION_LIMIT_PLS
-from emulator.errors import ParameterError, UnreachableError
+from cellspec.description import FX3U_FREQ_MAX_HZ, FX3U_FREQ_MIN_HZ, FX3U_POSITION_LIMIT_PLS
+from cellspec.errors import ParameterError, UnreachableError
 
 AXIS_NAMES = ("x", "y", "z", "w")
 Pulses4 = tuple[int, int, int, int]

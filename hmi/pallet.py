@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from emulator.celldesc import PalletPattern
-from emulator.errors import ConfigError
+from cellspec.description import PalletPattern
+from cellspec.errors import ConfigError
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]

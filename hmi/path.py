@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from emulator.celldesc import PathHeights
-from emulator.errors import ConfigError
+from cellspec.description import PathHeights
+from cellspec.errors import ConfigError
 from hmi.kinematics import DistancePoint, FloatArray, Kinematics
 from hmi.linkage import AXIS_NAMES, LinkedMove
 

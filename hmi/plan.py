@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from emulator.celldesc import CellDescription
-from emulator.errors import ConfigError, UnreachableError
+from cellspec.description import CellDescription
+from cellspec.errors import ConfigError, UnreachableError
 from hmi.kinematics import DistancePoint, JointPulses, Kinematics
 from hmi.linkage import AXIS_NAMES, LinkedMove, link
 from hmi.pallet import BoxSlot, box_positions_mm, box_slot

@@ -1,13 +1,13 @@
 """The register map page (docs/register-map.md): the HMI ⇄ PLC contract with Modbus addresses.
 
-Generated from `emulator.contract` (the devices) and `protocols.modbus_map` (their addresses),
+Generated from `protocols.contract` (the devices) and `protocols.modbus_map` (their addresses),
 so the page cannot drift from the code: `python -m protocols.contract_doc` prints the table,
 and a test checks that docs/register-map.md holds exactly that.
 """
 
 from __future__ import annotations
 
-from emulator import contract
+from protocols import contract
 from protocols.modbus_map import bit_address, register_address
 
 DOC_BEGIN = "<!-- BEGIN GENERATED: python -m protocols.contract_doc -->"

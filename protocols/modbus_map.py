@@ -14,7 +14,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-from emulator.errors import DeviceError
+from cellspec.errors import DeviceError
 from emulator.plc.devices import DeviceRef, format_device, parse_device
 
 

@@ -28,7 +28,7 @@ from collections.abc import Callable
 from types import TracebackType
 
 from protocols.modbus_pdu import exception_pdu, handle_pdu
-from protocols.runtime import CellRuntime, CountingCore, Scannable, precise_event_loop
+from protocols.pacing import CellRuntime, CountingCore, Scannable, precise_event_loop
 
 log = logging.getLogger(__name__)
 

@@ -6,10 +6,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from emulator import contract
 from emulator.cell import default_program
-from hmi.cli import build_parser
-from protocols import contract_doc
+from palletizer.cli import build_parser
+from protocols import contract, contract_doc
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -11,22 +11,22 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from emulator.errors import StateError
-from emulator.plc.compiler import CompiledProgram, ScanFunction, compile_program
-from emulator.plc.cpu_specials import (
-    clear_at_stop,
-    init_special_defaults,
-    keep_retentive_timers,
-    update_clocks,
-)
+from cellspec.errors import StateError
+from emulator.plc.compiler.program import CompiledProgram, ScanFunction, compile_program
 from emulator.plc.devices import DeviceMemory
 from emulator.plc.il import parse_program
 from emulator.plc.ports import PositioningPort, SpecialUnit
-from emulator.plc.runtime import (
+from emulator.plc.scan import (
     D_OPERATION_ERROR_CODE,
     D_OPERATION_ERROR_LINE,
     M_OPERATION_ERROR,
     ScanState,
+)
+from emulator.plc.specials import (
+    clear_at_stop,
+    init_special_defaults,
+    keep_retentive_timers,
+    update_clocks,
 )
 from emulator.snapshots import restore_atomically
 

@@ -16,7 +16,7 @@ from array import array
 from dataclasses import dataclass, field
 from typing import Any
 
-from emulator.errors import DeviceError, StateError
+from cellspec.errors import DeviceError, StateError
 
 # Device kinds. Bit kinds: X, Y, M, S, TS (timer contact), CS (counter contact).
 # Word kinds: D, R, TN (timer current value), CN (counter current value; C200-C255 32-bit).

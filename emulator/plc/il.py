@@ -13,9 +13,9 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from emulator.errors import ProgramError
+from cellspec.errors import ProgramError
 from emulator.plc.devices import C32_FIRST, word_exists
-from emulator.plc.il_spec import (
+from emulator.plc.instructions import (
     Group,
     Operand,
     OperandError,

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from tests.conformance.server_thread import ServerThread
+from tests.helpers.server_thread import ServerThread
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 One run of the full 27-box job at 15× real time (about 360 s simulated). Expected values come
 from the paper (27 boxes of a 3 × 3 × 3 pallet, ten segments per box), the cell description
-(emulator/data/cell.toml, read with tomllib) and the PLC itself read with pyModbusTCP at the
+(cellspec/data/cell.toml, read with tomllib) and the PLC itself read with pyModbusTCP at the
 addresses of docs/modbus.md; run_job's per-move check (every arrival equals its planned pulse
 coordinate, or the job stops with exit 1) is what a zero exit code vouches for, and
 tests/hmi/test_client_inprocess.py compares the arrivals with the plan one by one.
@@ -17,7 +17,7 @@ from importlib import resources
 
 from tests.e2e.conftest import ModbusProbe, hmi, running_emulator
 
-CELL = tomllib.loads(resources.files("emulator").joinpath("data/cell.toml").read_text("utf-8"))
+CELL = tomllib.loads(resources.files("cellspec").joinpath("data/cell.toml").read_text("utf-8"))
 BOXES = CELL["pallet"]["rows"] * CELL["pallet"]["columns"] * CELL["pallet"]["layers"]
 SCAN_PERIOD_S = 0.001  # FX3U scan, the cell's default (cell.toml sets none)
 # Current-value registers (HARDWARE.md): Y000 = x D8340, Y001 = z D8350, Y002 = y D8360;

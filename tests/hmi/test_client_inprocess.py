@@ -5,7 +5,7 @@ port 0, and the HMI's PlcClient connected to it like any client. No Modbus mocks
 service of our own counts the move commands the PLC received: M11 (cmd_move, the register
 contract) rising at END, seen right after the server's END service applied the write.
 
-Expected values come from the cell description (emulator/data/cell.toml, read with tomllib),
+Expected values come from the cell description (cellspec/data/cell.toml, read with tomllib),
 the paper's path (section 1.1: P→P1→P2→P1→P→Q2→Q1→Q→Q1→Q2→P) and the alarm table of the
 register contract, not from the HMI's own output.
 """
@@ -23,13 +23,13 @@ from typing import Any
 
 import pytest
 
+from cellspec.loader import load_cell
 from emulator.cell import Cell
-from emulator.cellfile import load_cell
 from hmi.client import ConnectionLostError, PlcAlarmError, PlcClient, Pulses4
 from hmi.job import Progress, run_job
 from hmi.plan import plan_job
 from protocols.modbus_server import ModbusServer
-from protocols.runtime import CellRuntime
+from protocols.pacing import CellRuntime
 
 CMD_MOVE_M = 11  # M11: cmd_move (docs/register-map.md)
 BOXES_PLACED_D = 500  # D500: boxes placed (latched)
@@ -37,7 +37,7 @@ PAPER_CYCLE = ["P1", "P2", "P1", "P", "Q2", "Q1", "Q", "Q1", "Q2", "P"]  # paper
 HANG_GUARD_S = 60.0  # only so a broken build fails instead of hanging; not a timing assertion
 
 CELL_TOML: dict[str, Any] = tomllib.loads(
-    resources.files("emulator").joinpath("data/cell.toml").read_text("utf-8")
+    resources.files("cellspec").joinpath("data/cell.toml").read_text("utf-8")
 )
 
 

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from emulator.celldesc import Axes, Geometry, LinearAxis
-from emulator.cellfile import load_cell
-from emulator.errors import UnreachableError
+from cellspec.description import Axes, Geometry, LinearAxis
+from cellspec.errors import UnreachableError
+from cellspec.loader import load_cell
 from hmi.kinematics import (
     DistancePoint,
     Kinematics,

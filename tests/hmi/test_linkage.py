@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from emulator.errors import ParameterError, UnreachableError
+from cellspec.errors import ParameterError, UnreachableError
 from hmi.linkage import link
 
 

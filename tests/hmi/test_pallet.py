@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from emulator.celldesc import PalletPattern
-from emulator.errors import ConfigError
+from cellspec.description import PalletPattern
+from cellspec.errors import ConfigError
 from hmi.pallet import box_positions_mm, box_slot
 
 FIG3 = PalletPattern(rows=3, columns=3, layers=3, lx_mm=300.0, ly_mm=300.0, lz_mm=250.0)

@@ -7,8 +7,8 @@ from dataclasses import replace
 
 import pytest
 
-from emulator.cellfile import load_cell
-from emulator.errors import ConfigError
+from cellspec.errors import ConfigError
+from cellspec.loader import load_cell
 from hmi.kinematics import Kinematics
 from hmi.linkage import link
 from hmi.path import chord_deviation_mm, sample_linked_path

@@ -16,7 +16,7 @@ import pytest
 from pyModbusTCP.client import ModbusClient
 from pyModbusTCP.utils import get_2comp, long_list_to_word, word_list_to_long
 
-from tests.conformance.server_thread import ServerThread
+from tests.helpers.server_thread import ServerThread
 
 MBPOLL = shutil.which("mbpoll")
 CURRENT_VALUE_Y0 = 0x1F40 + 340  # D8340/D8341: Y000 current value register (HARDWARE.md)

@@ -6,7 +6,7 @@ import itertools
 
 import pytest
 
-from emulator.errors import DeviceError
+from cellspec.errors import DeviceError
 from protocols.modbus_map import (
     COILS,
     DISCRETE_INPUTS,

@@ -13,7 +13,7 @@ from collections.abc import Callable
 import pytest
 
 from protocols.modbus_server import ModbusServer, UnitIdPolicy, serve
-from protocols.runtime import CellRuntime, CountingCore
+from protocols.pacing import CellRuntime, CountingCore
 
 
 def adu(tid: int, pdu_hex: str, unit: int = 1) -> bytes:

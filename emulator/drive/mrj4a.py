@@ -1,0 +1,397 @@
+"""MR-J4-A servo amplifier in position control: the MRJ4A device, wiring its parts together.
+
+Parts: mrj4a_params (constants, DriveParams, validation), mrj4a_lines (PA13 input decoding),
+mrj4a_state (state machine and its table, plain-data state, snapshots), mrj4a_motion (loop and
+coast integrals); here the gear, the per-interval step, outputs (RD, INP, ZSP, ALM, OP).
+Their public names are re-exported (`from emulator.drive.mrj4a import DriveParams, MRJ4A`).
+"HW" rows are in /work/shared/design/HARDWARE.md ("MR-J4-A servo amplifier"); docs/drive.md explains
+every modelling choice (tag R = assumed, configurable).
+
+Sign conventions: "forward" is the command's sense (forward pulses, LSP); the shaft turns CCW
+(position_enc grows) for forward commands when PA14 = 0 and CW when PA14 = 1. Positions are
+kept in shaft sense; the monitor shows the drive's display sense (command sense).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from math import floor
+from typing import Any
+
+from cellspec.errors import DeviceError, ParameterError, StateError
+from emulator.drive.lines import (
+    FILTER_LIMIT_PPS,
+    PA13_FORM_SIGN,
+    decode_lines,
+    pa13_filter_pps,
+    pa13_form,
+)
+from emulator.drive.motion import coast, follow, z_window_hit
+from emulator.drive.params import (
+    AL_COMMAND_FREQUENCY,
+    AL_ERROR_EXCESSIVE,
+    AL_PARAMETER,
+    ENCODER_PULSES_PER_REV,
+    GEAR_RATIO_MAX,
+    GEAR_RATIO_MIN,
+    GEAR_TERM_MAX,
+    VALIDATORS,
+    WARN_FORCED_STOP,
+    WARN_STROKE_END,
+    Z_PHASE_WIDTH_ENC,
+    DriveParams,
+)
+from emulator.drive.state import (
+    TRANSITIONS,
+    DriveCore,
+    DriveEvent,
+    DriveInputs,
+    DriveMonitor,
+    DriveState,
+    DriveStateMachine,
+    parse_snapshot,
+    snapshot_data,
+)
+from emulator.signals import LineSignal
+
+__all__ = [
+    "AL_COMMAND_FREQUENCY",
+    "AL_ERROR_EXCESSIVE",
+    "AL_PARAMETER",
+    "ENCODER_PULSES_PER_REV",
+    "FILTER_LIMIT_PPS",
+    "GEAR_RATIO_MAX",
+    "GEAR_RATIO_MIN",
+    "GEAR_TERM_MAX",
+    "MRJ4A",
+    "TRANSITIONS",
+    "WARN_FORCED_STOP",
+    "WARN_STROKE_END",
+    "Z_PHASE_WIDTH_ENC",
+    "DriveCore",
+    "DriveEvent",
+    "DriveInputs",
+    "DriveMonitor",
+    "DriveParams",
+    "DriveState",
+    "decode_lines",
+]
+
+# DriveState members as module constants: an Enum member lookup through the class costs
+# ~0.1 us in Python 3.11, and advance() and the outputs test the state every scan.
+_SERVO_ON = DriveState.SERVO_ON
+_OFF = DriveState.OFF
+_REST_SNAP_ENC = 1e-3  # droop this small at zero command speed is settled (numerical only)
+_N = ENCODER_PULSES_PER_REV
+
+
+class MRJ4A(DriveStateMachine):
+    """One MR-J4-A amplifier and its motor. The cell calls set_inputs() (on a change) and
+    advance() once per interval, then reads outputs() and position_enc; see docs/drive.md.
+    The input terminals and the state machine are in the base, DriveStateMachine."""
+
+    def __init__(self, params: DriveParams | None = None, *, name: str = "") -> None:
+        self.name = name
+        self._p = params if params is not None else DriveParams()
+        self._in = DriveInputs()
+        self._s = DriveCore()
+        self._derive()
+
+    def _derive(self) -> None:
+        """Cache what advance() and the outputs need from the parameters (recomputed whenever
+        they change); drops advance()'s caches (_written, _set_interval)."""
+        p = self._p
+        self._cmx, self._cdv = p.gear()
+        self._dir = -1 if p.pa14 else 1  # shaft sense of a forward command
+        self._gear_step = self._dir * self._cmx  # cmd_num per command pulse (exact, int)
+        self._wmax = p.max_speed_rpm * ENCODER_PULSES_PER_REV / 60.0  # enc/s
+        self._kp = p.kp_rad_s
+        self._elim = self._wmax / p.kp_rad_s  # droop at which the loop saturates, as follow()
+        self._decel = self._wmax / (p.pc51 / 1000.0) if p.pc51 else math.inf
+        self._limit_pps = min(pa13_filter_pps(p.pa13), p.max_input_pps)
+        self._sign_form = pa13_form(p.pa13) == PA13_FORM_SIGN
+        self._negative = bool(p.pa13 & 0xF0)  # PA13 digit 2: negative logic
+        self._alarm_enc = p.pc24 * ENCODER_PULSES_PER_REV
+        self._inp_limit = p.pa10 * self._cmx  # INP: |droop| × CDV ≤ PA10 × CMX
+        self._dt_ns: int | None = None  # no interval cached: the next advance() computes it
+        self._t = self._decay = 0.0
+        self._limit_dt = 0
+        self._written()
+
+    def _set_interval(self, dt_ns: int) -> None:
+        """Check dt_ns and cache what depends only on it and the parameters: the interval in
+        s, the loop's decay e^(−Kp·t) as follow() computes it, the AL.35 bound."""
+        if dt_ns <= 0:
+            raise DeviceError(f"{self._tag()}advance: dt_ns={dt_ns} must be > 0")
+        t = dt_ns * 1e-9
+        self._t = t
+        self._decay = math.exp(-self._kp * t)
+        self._limit_dt = self._limit_pps * dt_ns
+        self._dt_ns = dt_ns
+
+    # ---- configuration ---------------------------------------------------------------
+    @property
+    def params(self) -> DriveParams:
+        return self._p
+
+    def set_parameter(self, name: str, value: int) -> None:
+        """Set one PA/PC parameter (servo off only): StateError otherwise, ParameterError for
+        a value outside its range; nothing changes on error."""
+        key = name.upper()
+        if key not in VALIDATORS:
+            raise ParameterError(
+                f"{self._tag()}{name}: no such parameter ({', '.join(VALIDATORS)})"
+            )
+        if self._s.state in (_OFF, _SERVO_ON):
+            raise StateError(
+                f"{self._tag()}{key} can only be set while powered with the servo off "
+                f"(state {self._s.state.value})"
+            )
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParameterError(f"{self._tag()}{key}={value!r}: must be an int")
+        try:
+            self._p = replace(self._p, **{key.lower(): value})
+        except ParameterError as err:
+            raise ParameterError(f"{self._tag()}{err}") from None
+        self._derive()
+
+    # ---- integration -----------------------------------------------------------------
+    def advance(self, dt_ns: int, pp: LineSignal, np: LineSignal) -> None:
+        """Integrate one interval of dt_ns with what PP and NP carried over it.
+
+        Shaped for speed (4 drives × 1000 scans per simulated second): the interval's
+        constants are cached (_set_interval); pulse + sign decoding (the cell's PA13), the
+        position loop with follow()'s unsaturated branch and the Z-phase test are inlined, the
+        rare cases (other PA13 forms, an open stroke end, servo off) are methods. Each inlined
+        expression is the one decode_lines(), follow() and z_window_hit() evaluate, in the
+        same order, so the result is bit-identical to calling them. It leaves the outputs in
+        _out, the very tuple in _rest too when servo-locked at rest (see _written)."""
+        if dt_ns != self._dt_ns:  # a new interval length (the cached one is always valid)
+            self._set_interval(dt_ns)
+        s = self._s
+        s.last_dt_ns = dt_ns
+        pulses = pp.pulses
+        if not (pulses or np.pulses) and pp.level == s.pp_level and np.level == s.np_level:
+            # Nothing arrived: no count in any form, no AL.35.
+            if self._out is self._rest:
+                return  # still servo-locked at rest, and nothing written since: no change
+            self._out = None
+            s.over_frequency = False
+            p0 = s.position_f
+            if (
+                s.state is _SERVO_ON
+                and s.speed_enc_s == 0.0
+                and p0 == s.cmd_base_enc + s.cmd_num // self._cdv
+            ):  # servo-locked at rest: only OP can be on (sitting on a Z-phase)
+                s.last_net_pls = 0
+                s.op = p0 % ENCODER_PULSES_PER_REV < Z_PHASE_WIDTH_ENC
+                self._rest = self.outputs()  # kept (_out is _rest) until something is written
+                return
+            net = 0
+        else:
+            self._out = None
+            if self._sign_form:  # PA13 pulse + sign: decode_lines() inlined
+                count = pulses
+                if pp.level != s.pp_level:  # a rest-level change: an edge, in its logic
+                    s.pp_level = pp.level
+                    if pp.level != self._negative:
+                        count += 1
+                net = count if np.level != self._negative else -count  # NP ON = fwd (R)
+                s.np_level = np.level
+                # AL.35: the line's frequency beyond the PA13 filter or the input's limit (HW)
+                if pulses * 1_000_000_000 > self._limit_dt:
+                    s.over_frequency = True
+                    if s.state is _SERVO_ON:
+                        self._raise_alarm(AL_COMMAND_FREQUENCY)
+                else:
+                    s.over_frequency = False
+            else:
+                net = self._decode_other(pp, np)
+            p0 = s.position_f
+        if s.state is not _SERVO_ON:
+            self._coast(p0)
+            return
+        # Servo on: accept the command pulses (exact: the gear's remainder stays in cmd_num).
+        i = self._in
+        stroke_end = not (i.lsp and i.lsn)
+        if stroke_end:
+            net = self._stroke_end_net(net)
+        s.last_net_pls = net
+        c0 = c1 = s.cmd_base_enc + s.cmd_num // self._cdv
+        if net:
+            s.cum_command_pls += net
+            s.cmd_num += net * self._gear_step
+            c1 = s.cmd_base_enc + s.cmd_num // self._cdv
+        e0 = c0 - p0
+        if stroke_end:
+            c0, c1, e0 = self._stroke_end_droop(c0, c1, e0, p0)
+        # The position loop moves the shaft; turn: the time in the interval where the shaft
+        # reversed, else -1.
+        if s.blocked or (e0 == 0.0 and c1 == c0):
+            p1 = p0  # locked, or at rest: nothing to integrate
+            speed, turn = 0.0, -1.0
+        else:
+            v = (c1 - c0) / self._t
+            ess = v / self._kp
+            if abs(e0) <= self._elim and e0 * ess >= 0 and abs(ess) <= self._elim:
+                e1 = ess + (e0 - ess) * self._decay  # follow(): unsaturated, no reversal
+                speed = self._kp * e1
+                turn = -1.0
+            else:
+                e1, speed, turn = follow(e0, v, self._t, self._kp, self._wmax)
+            p1 = c1 - e1
+            if c1 == c0 and (abs(e1) < _REST_SNAP_ENC or p1 == p0):
+                p1, speed = float(c1), 0.0  # settled (float resolution): rest exactly
+        s.speed_enc_s = speed
+        s.position_f = p1
+        # OP: a Z-phase window touched by the span swept, [p0, p1] and where it reversed
+        # (z_window_hit(lo, hi) inlined).
+        if turn >= 0.0:
+            lo, hi = (p0, p1) if p0 <= p1 else (p1, p0)
+            turn_pos = c0 + v * turn  # droop is 0 where the shaft reverses
+            if turn_pos < lo:
+                lo = turn_pos
+            elif turn_pos > hi:
+                hi = turn_pos
+            s.op = op = floor(hi / _N) * _N + Z_PHASE_WIDTH_ENC > lo
+        elif p0 <= p1:
+            s.op = op = floor(p1 / _N) * _N + Z_PHASE_WIDTH_ENC > p0
+        else:
+            s.op = op = floor(p0 / _N) * _N + Z_PHASE_WIDTH_ENC > p1
+        if abs(c1 - p1) > self._alarm_enc:  # AL.52 error excessive (HW)
+            self._raise_alarm(AL_ERROR_EXCESSIVE)  # (which drops _out)
+            return
+        # Still servo on, the command at c1: the outputs as outputs() would work them out.
+        inp = abs(c1 - floor(p1 + 0.5)) * self._cdv <= self._inp_limit
+        self._out = (op, inp, s.alarm is None, True)
+
+    def _decode_other(self, pp: LineSignal, np: LineSignal) -> int:
+        """advance() for the PA13 forms other than pulse + sign: the net command count, with
+        pulses toward an open stroke end dropped per line; updates levels and AL.35."""
+        s = self._s
+        fwd, rev = decode_lines(self._p.pa13, s.pp_level, s.np_level, pp, np)
+        s.pp_level, s.np_level = pp.level, np.level
+        # AL.35: the line's frequency beyond the PA13 filter or the input's limit (HW).
+        s.over_frequency = max(pp.pulses, np.pulses) * 1_000_000_000 > self._limit_dt
+        if s.over_frequency and s.state is _SERVO_ON:
+            self._raise_alarm(AL_COMMAND_FREQUENCY)
+        if not self._in.lsp:  # stroke end: pulses toward it are ignored (HW LSP/LSN)
+            fwd = 0
+        if not self._in.lsn:
+            rev = 0
+        return fwd - rev
+
+    def _coast(self, p0: float) -> None:
+        """The rest of advance() with the servo off: coast to a stop, the command follows."""
+        s = self._s
+        s.last_net_pls = 0
+        p1 = coast(s, self._t, p0, self._decel)
+        self._follow_feedback()  # (which drops _out)
+        lo, hi = (p0, p1) if p0 <= p1 else (p1, p0)
+        s.op = s.state is not _OFF and z_window_hit(lo, hi)
+
+    # ---- outputs -----------------------------------------------------------------------
+    def outputs(self) -> tuple[bool, bool, bool, bool]:
+        """(OP, INP, ALM, RD): exactly what the properties op, inp, alm and rd return, in one
+        call for the cell's per-scan input refresh. Usually the tuple advance() left; worked
+        out (and kept) only after something else wrote the drive (_written)."""
+        out = self._out
+        if out is None:
+            s = self._s
+            if s.state is _SERVO_ON:
+                droop = s.cmd_base_enc + s.cmd_num // self._cdv - floor(s.position_f + 0.5)
+                inp = abs(droop) * self._cdv <= self._inp_limit
+                out = (s.op, inp, s.alarm is None, True)
+            else:
+                out = (s.op, False, s.state is not _OFF and s.alarm is None, False)
+            self._out = out
+        return out
+
+    @property
+    def position_enc(self) -> int:
+        """Shaft position, encoder pulses since the model was built (not wrapped)."""
+        return floor(self._s.position_f + 0.5)
+
+    @property
+    def position_continuous_enc(self) -> float:
+        """Shaft position as the model integrates it, encoder pulses, shaft sense (float, not
+        rounded): finer than position_enc, for tests and analysis. Read-only."""
+        return self._s.position_f
+
+    @property
+    def command_position_enc(self) -> int:
+        s = self._s
+        return s.cmd_base_enc + s.cmd_num // self._cdv
+
+    @property
+    def droop_enc(self) -> int:
+        """Command minus feedback, encoder pulses, shaft sense."""
+        return self.command_position_enc - self.position_enc
+
+    @property
+    def rd(self) -> bool:
+        return self._s.state is _SERVO_ON
+
+    @property
+    def inp(self) -> bool:
+        """|droop| ≤ PA10 command pulses (compared exactly in encoder pulses), servo on.
+        (outputs()[1].)"""
+        return self.outputs()[1]
+
+    @property
+    def zsp(self) -> bool:
+        rpm = abs(self._s.speed_enc_s) * 60.0 / ENCODER_PULSES_PER_REV
+        return self._s.state is not _OFF and rpm <= self._p.pc17
+
+    @property
+    def alm(self) -> bool:
+        """The ALM output as wired: ON = no alarm (normally closed; OFF also when unpowered)."""
+        return self.outputs()[2]
+
+    @property
+    def op(self) -> bool:
+        """Z-phase seen (at or crossed) during the last interval: a stretched pulse."""
+        return self._s.op
+
+    @property
+    def alarm(self) -> int | None:
+        return self._s.alarm
+
+    @property
+    def warning(self) -> int | None:
+        """AL.E6 while EM2 is open, else AL.99 while a stroke end is open (powered only)."""
+        if self._s.state is _OFF:
+            return None
+        if not self._in.em2:
+            return WARN_FORCED_STOP
+        if not (self._in.lsp and self._in.lsn):
+            return WARN_STROKE_END
+        return None
+
+    def monitor(self) -> DriveMonitor:
+        s, d = self._s, self._dir
+        pos = self.position_enc
+        return DriveMonitor(
+            cumulative_feedback_pls=d * (pos - s.feedback_origin_enc),
+            cumulative_command_pls=s.cum_command_pls,
+            droop_pls=d * self.droop_enc,
+            command_pulse_frequency_kpps=s.last_net_pls * 1e6 / s.last_dt_ns,
+            motor_speed_rpm=d * s.speed_enc_s * 60.0 / ENCODER_PULSES_PER_REV,
+            position_within_rev_pls=pos % ENCODER_PULSES_PER_REV,
+        )
+
+    # ---- snapshot ----------------------------------------------------------------------
+    def snapshot(self) -> dict[str, Any]:
+        """Plain data (JSON-friendly) that restore() turns back into this exact drive."""
+        return snapshot_data(self.name, self._p, self._in, self._s)
+
+    def restore(self, data: dict[str, Any]) -> None:
+        """Replace the whole state with a snapshot(); nothing changes if it is malformed."""
+        try:
+            params, inputs, core = parse_snapshot(data)
+        except (KeyError, TypeError, ValueError) as err:
+            raise StateError(f"{self._tag()}restore: malformed snapshot ({err!r})") from None
+        self.name = str(data.get("name", self.name))
+        self._p, self._in, self._s = params, inputs, core
+        self._derive()

@@ -1,0 +1,122 @@
+"""MR-J4-A parameters: the model's constants, DriveParams and the table that validates them.
+
+Every value a drive may hold is checked here, on construction and by MRJ4A.set_parameter(), so
+a bad value can never be stored (no AL.37). Rows cited as "HW" are in
+/work/shared/design/HARDWARE.md ("MR-J4-A servo amplifier"); docs/drive.md lists the ranges
+(tag R = assumed, configurable).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from cellspec.description import MRJ4_PA05_MAX, MRJ4_PA05_MIN
+from cellspec.errors import ParameterError
+
+ENCODER_PULSES_PER_REV = 4_194_304  # 22-bit encoder (HW, R: the seed states it)
+GEAR_RATIO_MIN = 1 / 27649  # MR-J4 allowed CMX/CDV range (R: widely quoted, not in HW)
+GEAR_RATIO_MAX = 8484
+GEAR_TERM_MAX = 16_777_215  # PA06/PA07 upper bound (R)
+Z_PHASE_WIDTH_ENC = 1  # OP window width at each whole revolution (R, see docs/drive.md)
+
+AL_COMMAND_FREQUENCY = 0x35  # AL.35 (HW, R)
+AL_ERROR_EXCESSIVE = 0x52  # AL.52 (HW, R)
+AL_PARAMETER = 0x37  # not raised: parameters are validated when set (docs/drive.md)
+WARN_FORCED_STOP = 0xE6  # AL.E6 (HW, R)
+WARN_STROKE_END = 0x99  # AL.99 (HW, R)
+
+
+def _digits(value: int) -> tuple[int, int, int, int]:
+    """The four hex digits of a PA word, 1st (lowest) first, as the manual numbers them."""
+    return (value & 0xF, (value >> 4) & 0xF, (value >> 8) & 0xF, (value >> 12) & 0xF)
+
+
+def _check_range(name: str, value: int, low: int, high: int) -> None:
+    if not low <= value <= high:
+        raise ParameterError(f"{name}={value}: allowed range {low}..{high}")
+
+
+def _check_pa01(value: int) -> None:
+    d = _digits(value)
+    if not 0 <= value <= 0xFFFF or d[:3] != (0, 0, 0) or d[3] > 1:
+        raise ParameterError(
+            f"PA01={value:#06x}: only position control is modelled: digits 1-3 must be 0 "
+            "(position mode), digit 4 0 or 1 (allowed 0000h, 1000h)"
+        )
+
+
+def _check_pa13(value: int) -> None:
+    d = _digits(value)
+    if not 0 <= value <= 0x0FFF or d[0] > 2 or d[1] > 1 or d[2] > 3:
+        raise ParameterError(
+            f"PA13={value:#06x}: digit 1 (form) 0-2, digit 2 (logic) 0-1, digit 3 (filter) "
+            "0-3, digit 4 0 (allowed 0000h..0312h)"
+        )
+
+
+def _check_pa05(value: int) -> None:
+    if value != 0 and not MRJ4_PA05_MIN <= value <= MRJ4_PA05_MAX:
+        raise ParameterError(
+            f"PA05={value}: allowed 0 (use PA06/PA07) or {MRJ4_PA05_MIN}..{MRJ4_PA05_MAX}"
+        )
+
+
+# name -> validator; the table set_parameter() and DriveParams() both use (HW rows, R ranges).
+VALIDATORS: dict[str, Callable[[int], None]] = {
+    "PA01": _check_pa01,
+    "PA05": _check_pa05,
+    "PA06": lambda v: _check_range("PA06", v, 1, GEAR_TERM_MAX),
+    "PA07": lambda v: _check_range("PA07", v, 1, GEAR_TERM_MAX),
+    "PA10": lambda v: _check_range("PA10", v, 0, 65535),
+    "PA13": _check_pa13,
+    "PA14": lambda v: _check_range("PA14", v, 0, 1),
+    "PC17": lambda v: _check_range("PC17", v, 0, 10000),
+    "PC24": lambda v: _check_range("PC24", v, 1, 1000),
+    "PC51": lambda v: _check_range("PC51", v, 0, 20000),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class DriveParams:
+    """The drive's parameters (PA/PC words) and the model constants a real unit fixes in
+    hardware or tuning. Constructing one validates every field (ParameterError)."""
+
+    pa01: int = 0x1000  # operation mode: position control (R: MR-J4-A initial value)
+    pa05: int = 0  # FBP command pulses per rev; 0 = use the gear PA06/PA07 (R)
+    pa06: int = 1  # CMX electronic gear numerator (HW)
+    pa07: int = 1  # CDV electronic gear denominator (HW)
+    pa10: int = 100  # in-position range, command pulses (HW default 100)
+    pa13: int = 0x0100  # command input form (HW initial 0100h: FP/RP, positive, <=1 Mpps)
+    pa14: int = 0  # rotation direction: 0 forward = CCW, 1 forward = CW (R)
+    pc17: int = 50  # zero speed ZSP, r/min (R)
+    pc24: int = 3  # error excessive alarm level, revolutions (HW default 3)
+    pc51: int = 100  # forced stop deceleration time, ms from max speed to 0 (R)
+    kp_rad_s: float = 37.0  # position loop gain (R: auto-tuning default response)
+    max_speed_rpm: float = 6000.0  # motor maximum speed (R: HG-KR class)
+    max_input_pps: int = 200_000  # open-collector command input limit (HW, R)
+
+    def __post_init__(self) -> None:
+        for name, check in VALIDATORS.items():
+            check(getattr(self, name.lower()))
+        check_gear(self.pa05, self.pa06, self.pa07)
+        if not (self.kp_rad_s > 0 and self.max_speed_rpm > 0 and self.max_input_pps > 0):
+            raise ParameterError(
+                f"kp_rad_s={self.kp_rad_s}, max_speed_rpm={self.max_speed_rpm}, "
+                f"max_input_pps={self.max_input_pps}: each must be > 0"
+            )
+
+    def gear(self) -> tuple[int, int]:
+        """(CMX, CDV): encoder pulses = command pulses × CMX / CDV; PA05 ≠ 0 overrides."""
+        if self.pa05:
+            return ENCODER_PULSES_PER_REV, self.pa05
+        return self.pa06, self.pa07
+
+
+def check_gear(pa05: int, pa06: int, pa07: int) -> None:
+    """ParameterError unless CMX/CDV lies in the allowed range (only when PA05 = 0 uses it)."""
+    if pa05 == 0 and not GEAR_RATIO_MIN < pa06 / pa07 < GEAR_RATIO_MAX:
+        raise ParameterError(
+            f"PA06/PA07={pa06}/{pa07}: CMX/CDV must lie in 1/27649..8484 "
+            "(when changing both, set the one that keeps the ratio in range first)"
+        )

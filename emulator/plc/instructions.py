@@ -1,0 +1,379 @@
+"""The IL dialect's instruction table and FX3U operand rules (docs/il.md is their prose form).
+
+Everything that decides which mnemonics exist and which device kinds an operand may name
+lives here, as data: `_SPECS` lists each base mnemonic with its operand roles and whether the
+D (32-bit) prefix and P (pulse-executed) suffix apply. `resolve_operand` turns one operand
+token into an `Operand` for a role or raises `OperandError` with the reason.
+
+Operand rules follow the FX3U programming manual's operand tables, narrowed to the devices
+this emulator has (no V/Z index registers, no U\\G direct BFM). Digit-designated bit devices
+(KnX, KnY, KnM, KnS: n groups of 4 consecutive bits read or written as one number) are allowed
+in the word operands of the instructions whose Spec says `digits=True`.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from enum import Enum
+
+from cellspec.errors import DeviceError
+from emulator.plc.devices import (
+    C32_FIRST,
+    M_GENERAL_END,
+    M_SPECIAL,
+    S_COUNT,
+    X_COUNT,
+    Y_COUNT,
+    bit_exists,
+    format_device,
+    parse_device,
+    word_exists,
+)
+
+
+class OperandError(Exception):
+    """One operand broke a rule; the parser adds file, line and the operand's column."""
+
+
+class Group(Enum):
+    """How an instruction takes part in the ladder logic (decides the rung checks)."""
+
+    LOAD = "load"  # starts a contact chain: LD, LDI, LDP, LDF, LD=...
+    SERIES = "series"  # AND-type contact (also allowed right after an output)
+    PARALLEL = "parallel"  # OR-type contact
+    BLOCK = "block"  # ANB, ORB
+    STACK = "stack"  # MPS, MRD, MPP
+    MODIFY = "modify"  # INV, MEP, MEF: operate on the result so far
+    OUTPUT = "output"  # OUT, SET, RST, PLS, PLF and every applied instruction
+    NOP = "nop"
+    END = "end"
+
+
+@dataclass(frozen=True, slots=True)
+class Spec:
+    base: str
+    group: Group
+    roles: tuple[str, ...]
+    allow_d: bool = False  # D prefix: 32-bit operation
+    allow_p: bool = False  # P suffix: executes once on the drive's rising edge
+    digits: bool = False  # src/dst operands may be KnX, KnY, KnM, KnS (digit designation)
+
+
+@dataclass(frozen=True, slots=True)
+class Operand:
+    """A resolved operand. kind "K" is a constant (value = its signed value); kinds "KX",
+    "KY", "KM", "KS" are digit-designated bits (K4M0: value = the head device's index, `digits`
+    = n, covering 4n bits from the head, head = bit 0); any other kind is a device kind of
+    devices.py (X, Y, M, S, TS, CS, D, R, TN, CN) with value = its index."""
+
+    text: str
+    column: int
+    kind: str
+    value: int
+    digits: int = 0  # n of KnX/KnY/KnM/KnS; 0 for every other operand
+
+    @property
+    def is_const(self) -> bool:
+        return self.kind == "K"
+
+    @property
+    def is_digits(self) -> bool:
+        return self.digits > 0
+
+    @property
+    def bit_kind(self) -> str:
+        """The bit device kind of a digit-designated operand ("M" for K4M0)."""
+        return self.kind[1:]
+
+    @property
+    def bit_count(self) -> int:
+        return 4 * self.digits
+
+
+# ---- the table ---------------------------------------------------------------------------
+_CONTACT = ("bit_in",)
+_SPECS: list[Spec] = [
+    Spec("LD", Group.LOAD, _CONTACT),
+    Spec("LDI", Group.LOAD, _CONTACT),
+    Spec("LDP", Group.LOAD, _CONTACT),
+    Spec("LDF", Group.LOAD, _CONTACT),
+    Spec("AND", Group.SERIES, _CONTACT),
+    Spec("ANI", Group.SERIES, _CONTACT),
+    Spec("ANDP", Group.SERIES, _CONTACT),
+    Spec("ANDF", Group.SERIES, _CONTACT),
+    Spec("OR", Group.PARALLEL, _CONTACT),
+    Spec("ORI", Group.PARALLEL, _CONTACT),
+    Spec("ORP", Group.PARALLEL, _CONTACT),
+    Spec("ORF", Group.PARALLEL, _CONTACT),
+    Spec("ANB", Group.BLOCK, ()),
+    Spec("ORB", Group.BLOCK, ()),
+    Spec("MPS", Group.STACK, ()),
+    Spec("MRD", Group.STACK, ()),
+    Spec("MPP", Group.STACK, ()),
+    Spec("INV", Group.MODIFY, ()),
+    Spec("MEP", Group.MODIFY, ()),
+    Spec("MEF", Group.MODIFY, ()),
+    Spec("OUT", Group.OUTPUT, ("bit_out",)),  # OUT T/C take a second operand: the preset
+    Spec("SET", Group.OUTPUT, ("bit_set",)),
+    Spec("RST", Group.OUTPUT, ("rst",)),
+    Spec("PLS", Group.OUTPUT, ("bit_pls",)),
+    Spec("PLF", Group.OUTPUT, ("bit_pls",)),
+    Spec("NOP", Group.NOP, ()),
+    Spec("END", Group.END, ()),
+    Spec("MOV", Group.OUTPUT, ("src", "dst"), allow_d=True, allow_p=True, digits=True),
+    Spec("CMP", Group.OUTPUT, ("src", "src", "bit3"), allow_d=True, allow_p=True, digits=True),
+    Spec("ZRST", Group.OUTPUT, ("zrst", "zrst"), allow_p=True),
+    Spec("ADD", Group.OUTPUT, ("src", "src", "dst"), allow_d=True, allow_p=True, digits=True),
+    Spec("SUB", Group.OUTPUT, ("src", "src", "dst"), allow_d=True, allow_p=True, digits=True),
+    Spec("INC", Group.OUTPUT, ("dst",), allow_d=True, allow_p=True, digits=True),
+    Spec("DEC", Group.OUTPUT, ("dst",), allow_d=True, allow_p=True, digits=True),
+    Spec(
+        "FROM",
+        Group.OUTPUT,
+        ("unit", "bfm", "dst", "count"),
+        allow_d=True,
+        allow_p=True,
+        digits=True,
+    ),
+    Spec(
+        "TO", Group.OUTPUT, ("unit", "bfm", "src", "count"), allow_d=True, allow_p=True, digits=True
+    ),
+    Spec("PLSY", Group.OUTPUT, ("src", "src", "pulse_y"), allow_d=True),
+    Spec("DRVI", Group.OUTPUT, ("src", "src", "pulse_y", "dir"), allow_d=True),
+    Spec("DRVA", Group.OUTPUT, ("src", "src", "pulse_y", "dir"), allow_d=True),
+    Spec("PLSV", Group.OUTPUT, ("src", "pulse_y", "dir"), allow_d=True),
+    # DSZR (FNC150) is a 16-bit-only instruction whose name happens to start with D.
+    Spec("DSZR", Group.OUTPUT, ("dog", "zero", "pulse_y", "dir")),
+]
+
+COMPARE_OPS = ("=", "<>", ">", "<", ">=", "<=")
+for _lead, _group in (("LD", Group.LOAD), ("AND", Group.SERIES), ("OR", Group.PARALLEL)):
+    for _op in COMPARE_OPS:
+        _SPECS.append(Spec(_lead + _op, _group, ("src", "src"), allow_d=True, digits=True))
+
+POSITIONING = frozenset({"PLSY", "DRVI", "DRVA", "PLSV", "DSZR"})
+
+
+def lookup(mnemonic: str) -> tuple[Spec, bool, bool] | None:
+    """(spec, wide, pulse) for a full mnemonic such as "DMOVP", "LDD>=", "DSZR", or None."""
+    return _NAMES.get(mnemonic)
+
+
+def _build_names() -> dict[str, tuple[Spec, bool, bool]]:
+    names: dict[str, tuple[Spec, bool, bool]] = {}
+    for spec in _SPECS:
+        forms = [(False, False)]
+        if spec.allow_d:
+            forms.append((True, False))
+        if spec.allow_p:
+            forms.append((False, True))
+        if spec.allow_d and spec.allow_p:
+            forms.append((True, True))
+        for wide, pulse in forms:
+            base = spec.base
+            if wide:
+                # comparison contacts put the D after LD/AND/OR: LDD=, ANDD>, ORD<>
+                m = re.match(r"^(LD|AND|OR)([=<>]+)$", base)
+                base = f"{m.group(1)}D{m.group(2)}" if m else "D" + base
+            name = base + ("P" if pulse else "")
+            if name in names:  # pragma: no cover - table consistency guard
+                raise AssertionError(f"duplicate IL mnemonic {name}")
+            names[name] = (spec, wide, pulse)
+    return names
+
+
+_NAMES = _build_names()
+
+
+# ---- operands ------------------------------------------------------------------------------
+_K_RE = re.compile(r"^K(-?\d+)$")
+_H_RE = re.compile(r"^H([0-9A-F]+)$")
+_KN_RE = re.compile(r"^K(\d+)([XYMS])(\d+)$")
+KN_MAX_DIGITS = 8  # K1-K8: up to 32 bits (FX3U programming manual, digit designation)
+KN_MAX_DIGITS_16 = 4  # a 16-bit instruction handles K1-K4 (16 bits)
+
+_BIT_ROLES: dict[str, tuple[str, ...]] = {
+    "bit_in": ("X", "Y", "M", "S", "T", "C"),
+    "bit_out": ("Y", "M", "S", "T", "C"),
+    "bit_set": ("Y", "M", "S"),
+    "bit_pls": ("Y", "M"),
+    "bit3": ("Y", "M", "S"),
+    "dog": ("X", "Y", "M", "S"),
+    "zero": ("X",),
+    "dir": ("Y", "M"),
+    "pulse_y": ("Y",),
+}
+_ROLE_WORDS: dict[str, str] = {
+    "bit_in": "a bit device (X, Y, M, S, T, C)",
+    "bit_out": "an output bit (Y, M, S, T, C)",
+    "bit_set": "a bit device Y, M or S",
+    "bit_pls": "a bit device Y or M",
+    "bit3": "a bit device Y, M or S (three consecutive)",
+    "dog": "a bit device X, Y, M or S",
+    "zero": "an input X",
+    "dir": "a direction bit Y or M",
+    "pulse_y": "a pulse output Y000, Y001 or Y002",
+    "src": "a constant (K, H) or word device (D, R, T, C)",
+    "dst": "a word device (D, R, T, C)",
+    "rst": "a device Y, M, S, T, C, D or R",
+    "zrst": "a device Y, M, S, T, C, D or R",
+    "unit": "a unit number constant K0-K7",
+    "bfm": "a BFM number (K/H constant 0-32767, or D, R)",
+    "count": "a transfer count constant (K, H)",
+    "preset": "a preset (K constant or D, R)",
+}
+
+
+_CONST_LIMITS = {"unit": (0, 7), "bfm": (0, 32767), "count": (1, 32767)}
+
+
+def role_words(role: str) -> str:
+    return _ROLE_WORDS[role]
+
+
+def parse_constant(text: str, wide: bool) -> int | None:
+    """K (decimal) or H (hex) constant as a signed value of the operation width, or None if the
+    text is not a constant. Raises OperandError if it does not fit the width."""
+    t = text.upper()
+    m = _K_RE.match(t)
+    bits = 32 if wide else 16
+    if m:
+        v = int(m.group(1))
+        lo, hi = -(1 << (bits - 1)), (1 << (bits - 1)) - 1
+        if not lo <= v <= hi:
+            raise OperandError(f"{text!r}: K constant outside the {bits}-bit range {lo}..{hi}")
+        return v
+    m = _H_RE.match(t)
+    if m:
+        v = int(m.group(1), 16)
+        if v >= 1 << bits:
+            raise OperandError(f"{text!r}: H constant wider than {bits} bits")
+        return v - (1 << bits) if v >= 1 << (bits - 1) else v
+    return None
+
+
+def resolve_operand(
+    text: str, column: int, role: str, wide: bool, *, digits_ok: bool = False
+) -> Operand:
+    """Check one operand against its role and the operation width (wide = 32-bit).
+    `digits_ok`: the instruction accepts KnX/KnY/KnM/KnS in its src/dst operands."""
+    upper = text.upper()
+    kn = _KN_RE.match(upper)
+    if kn is not None:
+        return _resolve_digits(text, column, role, wide, digits_ok, kn)
+    if upper[:1] in ("V", "Z") or upper.startswith("U"):
+        raise OperandError(f"{text!r}: index registers and U\\G devices are not supported")
+    if upper[:2] in ("TS", "TN", "CS", "CN"):
+        raise OperandError(f"{text!r}: write timers and counters as T<n> and C<n> in IL")
+    narrow = role in ("unit", "bfm", "count")  # 16-bit even in DFROM/DTO
+    const = parse_constant(text, wide and not narrow) if upper[:1] in ("K", "H") else None
+    if const is not None:
+        if role in _CONST_LIMITS:
+            lo, hi = _CONST_LIMITS[role]
+            if not lo <= const <= hi:
+                raise OperandError(f"{text!r}: {role_words(role)}; {const} is outside {lo}..{hi}")
+        if role in ("src", "preset", "count", "unit", "bfm"):
+            return Operand(text, column, "K", const)
+        raise OperandError(f"{text!r} is a constant; expected {role_words(role)}")
+    try:
+        ref = parse_device(text)
+    except DeviceError as exc:
+        raise OperandError(str(exc)) from None
+    kind, index = ref.kind, ref.index
+    if role in _BIT_ROLES:
+        if kind not in _BIT_ROLES[role]:
+            raise OperandError(f"{text!r}: {kind} is not allowed here; expected {role_words(role)}")
+        if role == "pulse_y" and index > 2:
+            raise OperandError(f"{text!r}: pulse output must be Y000, Y001 or Y002")
+        if role == "bit3" and not _bit_run_exists(kind, index, 3):
+            raise OperandError(f"{text!r}: needs three consecutive devices {text}..+2")
+        kind = {"T": "TS", "C": "CS"}.get(kind, kind)
+        return Operand(text, column, kind, index)
+    if role in ("rst", "zrst"):
+        if kind == "X":
+            raise OperandError(f"{text!r}: X inputs cannot be reset; expected {role_words(role)}")
+        kind = {"T": "TS", "C": "CS"}.get(kind, kind)
+        return Operand(text, column, kind, index)
+    if role in ("unit", "count"):
+        raise OperandError(f"{text!r}: expected {role_words(role)}")
+    if role in ("src", "dst", "preset", "bfm"):
+        if role == "bfm" and kind not in ("D", "R"):
+            raise OperandError(f"{text!r}: expected {role_words(role)}")
+        if kind not in ("D", "R", "T", "C"):
+            raise OperandError(
+                f"{text!r}: {kind} is not a word device; expected {role_words(role)}"
+            )
+        if kind == "T":
+            if wide:
+                raise OperandError(
+                    f"{text!r}: timers are 16-bit; not allowed in a 32-bit operation"
+                )
+            return Operand(text, column, "TN", index)
+        if kind == "C":
+            if wide and index < C32_FIRST:
+                raise OperandError(
+                    f"{text!r}: C0-C199 are 16-bit; a 32-bit operation needs C200-C255"
+                )
+            if not wide and index >= C32_FIRST:
+                raise OperandError(
+                    f"{text!r}: C200-C255 are 32-bit; use the D form of the instruction"
+                )
+            return Operand(text, column, "CN", index)
+        if wide and not word_exists(kind, index + 1):
+            raise OperandError(
+                f"{text!r}: a 32-bit operand needs {kind}{index} and {kind}{index + 1}"
+            )
+        return Operand(text, column, kind, index)
+    raise OperandError(f"{text!r}: expected {role_words(role)}")
+
+
+def _resolve_digits(
+    text: str, column: int, role: str, wide: bool, digits_ok: bool, kn: re.Match[str]
+) -> Operand:
+    """KnX/KnY/KnM/KnS (FX3U programming manual, digit designation of bit devices)."""
+    if not digits_ok or role not in ("src", "dst"):
+        raise OperandError(
+            f"{text!r}: a digit-designated bit device (KnX, KnY, KnM, KnS) is not allowed "
+            f"here; expected {role_words(role)}"
+        )
+    n, kind = int(kn.group(1)), kn.group(2)
+    if not 1 <= n <= KN_MAX_DIGITS:
+        raise OperandError(f"{text!r}: digit count K{n} is outside K1-K{KN_MAX_DIGITS}")
+    if n > KN_MAX_DIGITS_16 and not wide:
+        raise OperandError(
+            f"{text!r}: a 16-bit instruction takes K1-K{KN_MAX_DIGITS_16} "
+            f"({4 * KN_MAX_DIGITS_16} bits); K{n} needs the 32-bit D form"
+        )
+    if role == "dst" and kind == "X":
+        raise OperandError(f"{text!r}: X inputs cannot be a destination")
+    try:
+        head = parse_device(kind + kn.group(3))
+    except DeviceError as exc:
+        raise OperandError(f"{text!r}: head device {exc}") from None
+    problem = bit_run_problem(kind, head.index, 4 * n)
+    if problem is not None:
+        raise OperandError(f"{text!r}: {problem}")
+    return Operand(text, column, "K" + kind, head.index, digits=n)
+
+
+_LAST_BIT = {"X": X_COUNT - 1, "Y": Y_COUNT - 1, "M": M_SPECIAL.stop - 1, "S": S_COUNT - 1}
+
+
+def bit_run_problem(kind: str, head: int, count: int) -> str | None:
+    """Why `count` consecutive bit devices from `head` are not all real devices, or None.
+    X/Y indices are the octal numbers' values, so a run is consecutive in octal (X020-X037)."""
+    last = head + count - 1
+    first_name, last_name = format_device(kind, head), format_device(kind, last)
+    span = f"{count} bits {first_name}-{last_name}"
+    if kind == "M" and head < M_GENERAL_END <= last:
+        gap = f"M{M_GENERAL_END}-M{M_SPECIAL.start - 1}"
+        return f"{span} run into {gap}, which do not exist"
+    if not (bit_exists(kind, head) and bit_exists(kind, last)):
+        end = format_device(kind, _LAST_BIT[kind])
+        return f"{span} run past {end}, the last {kind} device"
+    return None
+
+
+def _bit_run_exists(kind: str, index: int, n: int) -> bool:
+    return bit_run_problem(kind, index, n) is None

@@ -1,0 +1,156 @@
+"""`palletizer`: the command line. One function per subcommand, registered in `SUBCOMMANDS`.
+
+    palletizer plan [--config FILE] [--boxes N] [--json] [--plot FILE.png]
+    palletizer emulator [--config FILE] [--host H] [--port P] [--speed FACTOR|max]
+    palletizer hmi [--host H] [--port P] home|teach|move|grip|release|run|status|reset
+    palletizer demo [--boxes N] [--speed FACTOR|max] [--json]
+
+To add a subcommand: write ``_add_<name>(sub)`` (declares its arguments and sets
+``func=_run_<name>``) and ``_run_<name>(args) -> int``, and add the adder to `SUBCOMMANDS`.
+Project errors (bad config, unreachable point) print one clear line and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from cellspec.errors import PalletizerError
+from cellspec.loader import load_cell
+from palletizer.args import boxes, speed_factor
+
+
+def _add_plan(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "plan",
+        help="plan a palletizing job: points, pulses, linked moves",
+        description="Print the job: per box the six points in distance (mm) and pulse "
+        "coordinates, per segment the axis moves and frequencies (eqs. 17-18).",
+    )
+    p.add_argument("--config", type=Path, default=None, help="cell description TOML "
+                   "(default: the packaged cellspec/data/cell.toml)")  # fmt: skip
+    p.add_argument("--boxes", type=boxes, default=None,
+                   help="plan boxes 1..N (default: the whole pallet pattern)")  # fmt: skip
+    p.add_argument("--json", action="store_true", help="print the job as JSON")
+    p.add_argument("--plot", type=Path, default=None, metavar="FILE.png",
+                   help="also draw the planned path (side and top view) into FILE.png")  # fmt: skip
+    p.set_defaults(func=_run_plan)
+
+
+def _run_plan(args: argparse.Namespace) -> int:
+    from hmi.plan import job_to_dict, job_to_text, plan_job
+
+    job = plan_job(load_cell(args.config), boxes=args.boxes)
+    if args.json:
+        json.dump(job_to_dict(job), sys.stdout, indent=1, ensure_ascii=False)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(job_to_text(job))
+    if args.plot is not None:
+        from hmi.plot import plot_job
+
+        plot_job(job, args.plot)
+        print(f"plot written to {args.plot}", file=sys.stderr)
+    return 0
+
+
+@dataclass(frozen=True, slots=True)
+class _Delegated:
+    """A subcommand whose arguments and body live in another module (imported when used)."""
+
+    name: str
+    module: str  # has add_arguments(parser) and the `run` function
+    run: str
+    help: str
+    description: str
+
+    def add(self, sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+        p = sub.add_parser(self.name, help=self.help, description=self.description)
+        importlib.import_module(self.module).add_arguments(p)
+        p.set_defaults(func=self)
+
+    def __call__(self, args: argparse.Namespace) -> int:
+        result: int = getattr(importlib.import_module(self.module), self.run)(args)
+        return result
+
+
+_EMULATOR = _Delegated(
+    "emulator",
+    "palletizer.serve",
+    "run_emulator",
+    help="run the virtual cell, serving Modbus TCP",
+    description="Run the virtual cell (FX3U + FX2N-1PG + 4 MR-J4-A + robot) paced at "
+    "FACTOR × real time, serving the PLC's devices over Modbus TCP until Ctrl-C.",
+)
+_HMI = _Delegated(
+    "hmi",
+    "palletizer.hmi_cmd",
+    "run_operation",
+    help="operate a PLC over Modbus TCP: home, teach, move, run a job, status, reset",
+    description="The HMI: drives the palletizer program through the register contract "
+    "(docs/register-map.md) over Modbus TCP; works against a real FX3U with that program.",
+)
+
+
+def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="cell + HMI in one process over loopback Modbus TCP: home and palletize",
+        description="Start the cell and the HMI in one process, connected over a real "
+        "loopback Modbus TCP socket; home, palletize, and print the summary.",
+    )
+    p.add_argument("--boxes", type=boxes, default=None,
+                   help="boxes 1..N (default: the whole pallet, 27)")  # fmt: skip
+    p.add_argument("--speed", type=speed_factor, default=None, metavar="FACTOR|max",
+                   help="virtual time per wall time (default: max)")  # fmt: skip
+    p.add_argument("--config", type=Path, default=None, help="cell description TOML")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.set_defaults(func=_run_demo)
+
+
+def _run_demo(args: argparse.Namespace) -> int:
+    from palletizer.demo import demo_main
+
+    config = str(args.config) if args.config is not None else None
+    return demo_main(boxes=args.boxes, speed=args.speed, as_json=args.json, config=config)
+
+
+SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None], ...] = (
+    _add_plan,
+    _EMULATOR.add,
+    _HMI.add,
+    _add_demo,
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="palletizer", description="Virtual palletizing cell and its HMI."
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in SUBCOMMANDS:
+        add(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status (0 ok, 2 usage or project error)."""
+    args = build_parser().parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except PalletizerError as exc:
+        print(f"palletizer {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"palletizer {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

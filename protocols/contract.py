@@ -1,0 +1,114 @@
+"""The register contract between the HMI and the palletizer PLC program, declared once.
+
+The shipped IL program (`emulator/cell/programs/palletizer.il`) implements it; the HMI client uses
+it (with the Modbus address map of `protocols/modbus_map.py`); `docs/register-map.md` is checked
+against it by a test. The paper fixes part of it: x target D101-D100, x frequency D201-D200,
+move direction flag M100, home direction flag M200 (section 3).
+
+Handshake: the HMI sets a command bit; the program clears it in the scan it accepts it, so a
+command bit that stays ON means the PLC has not seen it yet (or is not in RUN).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+from emulator.plc.devices import DeviceRef, parse_device
+
+AXES = ("x", "y", "z", "w")
+
+
+class Direction(Enum):
+    HMI_TO_PLC = "HMI → PLC"
+    PLC_TO_HMI = "PLC → HMI"
+
+
+@dataclass(frozen=True, slots=True)
+class Entry:
+    name: str
+    device: str  # Mitsubishi spelling; a 32-bit entry names its low word
+    direction: Direction
+    meaning: str
+    units: str = ""
+    words: int = 1  # 2 for a 32-bit value (low word first)
+
+    @property
+    def ref(self) -> DeviceRef:
+        return parse_device(self.device)
+
+
+_W = Direction.HMI_TO_PLC
+_R = Direction.PLC_TO_HMI
+
+COMMANDS = (
+    Entry("cmd_home", "M10", _W, "home all axes (x: DPLSY to the rear limit, then DSZR)"),
+    Entry("cmd_move", "M11", _W, "linked absolute move of all four axes to the targets"),
+    Entry("cmd_grip", "M12", _W, "close the gripper"),
+    Entry("cmd_release", "M13", _W, "open the gripper; counts a placed box if one was held"),
+    Entry("cmd_reset", "M14", _W, "reset alarms (PLC and drives) once their cause is gone"),
+    Entry("cmd_estop", "M15", _W, "software emergency stop (held until reset)"),
+    Entry("cmd_stop", "M16", _W, "stop the current move or homing, decelerating"),
+)
+
+STATUS = (
+    Entry("st_homed", "M20", _R, "all axes homed since power-on"),
+    Entry("st_homing", "M21", _R, "homing in progress"),
+    Entry("st_moving", "M22", _R, "linked move in progress"),
+    Entry("st_move_done", "M23", _R, "last move finished (cleared when a move starts)"),
+    Entry("st_in_position", "M24", _R, "all four drives report INP"),
+    Entry("st_gripped", "M25", _R, "gripper closed (sensor)"),
+    Entry("st_alarm", "M26", _R, "an alarm is active; see alarm_code"),
+    Entry("st_estop", "M27", _R, "emergency stop active"),
+    Entry("st_servo_ready", "M28", _R, "all four drives report RD"),
+    Entry("status_bits", "D20", _R, "M10-M41 packed, bit n = M(10 + n)", "bits", 2),
+    Entry("alarm_code", "D30", _R, "alarm bits, see ALARM_BITS", "bits"),
+    Entry(
+        "boxes_placed", "D500", _W, "boxes released while held (latched; HMI zeroes it)", "boxes"
+    ),
+    Entry("boxes_placed_view", "D40", _R, "copy of D500 inside the poll block", "boxes"),
+)
+
+
+def _per_axis(
+    name: str, first_d: int, direction: Direction, meaning: str, units: str
+) -> tuple[Entry, ...]:
+    """One 32-bit entry per axis, x y z w, in consecutive D pairs from D`first_d`."""
+    return tuple(
+        Entry(f"{name}_{a}", f"D{first_d + 2 * i}", direction, f"{a} {meaning}", units, 2)
+        for i, a in enumerate(AXES)
+    )
+
+
+TARGETS = _per_axis("target", 100, _W, "absolute target", "pls")
+FREQUENCIES = _per_axis("freq", 200, _W, "pulse frequency (0 = no move)", "Hz")
+POSITIONS = _per_axis("position", 110, _R, "current value (pulse coordinate)", "pls")
+
+# Bits of alarm_code (D30), mirrored from M30-M45 by the program.
+ALARM_BITS: dict[int, str] = {
+    0: "x drive alarm",
+    1: "y drive alarm",
+    2: "z drive alarm",
+    3: "w drive alarm",
+    4: "limit switch hit outside homing",
+    5: "move refused: not homed",
+    6: "emergency stop",
+    7: "positioning instruction ended abnormally",
+    8: "FX2N-1PG error",
+    9: "command refused: homing or a move is running",
+}
+
+# The HMI polls one block, D20-D117: status bits, alarm code, targets and current values.
+POLL_FIRST = 20
+POLL_COUNT = 118 - POLL_FIRST
+STATUS_BITS_FIRST_M = 10
+
+ENTRIES = COMMANDS + STATUS + TARGETS + FREQUENCIES + POSITIONS
+BY_NAME = {e.name: e for e in ENTRIES}
+# name -> device index (M n or the low word D n), parsed once for the callers' hot paths
+INDEX = {e.name: e.ref.index for e in ENTRIES}
+
+
+def describe_alarm(code: int) -> list[str]:
+    """The meanings of the bits set in an alarm_code value."""
+    return [text for bit, text in ALARM_BITS.items() if code & (1 << bit)]

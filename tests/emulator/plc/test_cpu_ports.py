@@ -1,0 +1,234 @@
+"""Positioning instructions and FROM/TO through small in-test ports."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import pytest
+
+from cellspec.errors import ParameterError
+from emulator.plc.cpu import FX3UCpu
+from emulator.plc.devices import DeviceRef
+from emulator.plc.ports import IdleAwarePort, PositioningRequest, PositioningResult
+from emulator.plc.scan import OperationError, PositioningCall
+
+MS = 1_000_000
+
+
+@dataclass
+class RecordingPort:
+    """Records every execute() call; answers with `result`. No `epoch`: not an
+    `IdleAwarePort`, so the CPU calls it every scan, energized or not."""
+
+    result: PositioningResult = field(default_factory=PositioningResult)
+    calls: list[tuple[int, PositioningRequest, bool]] = field(default_factory=list)
+
+    def execute(self, key: int, request: PositioningRequest, energized: bool) -> PositioningResult:
+        self.calls.append((key, request, energized))
+        return self.result
+
+
+@dataclass
+class IdlePort(RecordingPort):
+    """An `IdleAwarePort`: answers PositioningResult() to a call that is not energized."""
+
+    epoch: int = 0
+
+    def execute(self, key: int, request: PositioningRequest, energized: bool) -> PositioningResult:
+        self.calls.append((key, request, energized))
+        return self.result if energized else PositioningResult()
+
+
+@dataclass
+class BfmUnit:
+    bfm: dict[int, int] = field(default_factory=dict)
+    writes: list[tuple[int, int]] = field(default_factory=list)
+
+    def read_bfm(self, index: int) -> int:
+        if index > 31:
+            raise ParameterError(f"BFM #{index} does not exist")
+        return self.bfm.get(index, 0)
+
+    def write_bfm(self, index: int, value: int) -> None:
+        if index > 31:
+            raise ParameterError(f"BFM #{index} does not exist")
+        self.writes.append((index, value))
+        self.bfm[index] = value
+
+
+def make(text: str, **kw: object) -> FX3UCpu:
+    cpu = FX3UCpu(**kw)  # type: ignore[arg-type]
+    cpu.load_program(text, file="p.il")
+    cpu.run()
+    return cpu
+
+
+PROG = (
+    "LD X0\n"  # index 0
+    "DDRVA D100 D200 Y000 M100\n"  # index 1
+    "LD M8029\n"
+    "OUT M0\n"
+    "LD M8329\n"
+    "OUT M1\n"
+    "LD X1\n"
+    "DSZR X000 X001 Y002 M200\n"  # index 7
+    "LD X2\n"
+    "DPLSY D0 D10 Y001\n"  # index 9
+    "LD X3\n"
+    "PLSV D20 Y001 M5\n"  # index 11
+    "LD X4\n"
+    "DDRVI D30 D32 Y000 Y010\n"  # index 13
+)
+
+
+def test_execute_called_every_scan_in_program_order_with_energized() -> None:
+    port = RecordingPort()
+    cpu = make(PROG, positioning=port)
+    mem = cpu.memory
+    mem.set_s32("D", 100, -225)
+    mem.set_s32("D", 200, 50_000)
+    mem.set_s32("D", 0, 1000)
+    mem.set_s32("D", 10, 0)
+    mem.d[20] = (-500) & 0xFFFF
+    mem.set_s32("D", 30, 70_000)
+    mem.set_s32("D", 32, 100_000)
+    mem.x[1] = 1  # DSZR drive (X1 is also its zero-signal operand: only a reference)
+    for scan, x0 in enumerate((0, 1, 1, 0)):
+        mem.x[0] = x0
+        port.calls.clear()
+        cpu.scan(scan * MS, MS)
+        assert [c[0] for c in port.calls] == [1, 7, 9, 11, 13]
+        assert [c[2] for c in port.calls] == [bool(x0), True, False, False, False]
+    reqs = {key: req for key, req, _ in port.calls}
+    assert reqs[1] == PositioningRequest("DDRVA", 0, frequency_hz=50_000, pulses=-225)
+    assert reqs[7] == PositioningRequest("DSZR", 2, dog=DeviceRef("X", 0), zero=DeviceRef("X", 1))
+    assert reqs[9] == PositioningRequest("DPLSY", 1, frequency_hz=1000, pulses=0)
+    assert reqs[11] == PositioningRequest("PLSV", 1, frequency_hz=-500)
+    assert reqs[13] == PositioningRequest("DDRVI", 0, frequency_hz=100_000, pulses=70_000)
+
+
+def test_results_written_to_m8029_m8329_and_direction_operand() -> None:
+    port = RecordingPort(PositioningResult(complete=True, abnormal=False, direction=True))
+    cpu = make(PROG, positioning=port)
+    mem = cpu.memory
+    mem.x[0] = 1
+    cpu.scan(0, MS)
+    assert mem.m[0] == 1 and mem.m[1] == 0  # read right after DDRVA: its M8029
+    assert mem.m[100] == 1 and mem.m[200] == 1 and mem.m[5] == 1 and mem.y[8] == 1
+    port.result = PositioningResult(complete=False, abnormal=True, direction=False)
+    cpu.scan(MS, MS)
+    assert mem.m[0] == 0 and mem.m[1] == 1
+    assert mem.m[100] == 0 and mem.y[8] == 0
+    port.result = PositioningResult(direction=None)
+    mem.m[100] = 1
+    cpu.scan(2 * MS, MS)
+    assert mem.m[100] == 1  # None leaves the direction operand alone
+
+
+def test_no_positioning_port_is_an_operation_error_when_energized() -> None:
+    cpu = make("LD X0\nDDRVA D100 D200 Y000 M100\nLD M8000\nOUT M0\n")
+    cpu.scan(0, MS)
+    assert cpu.memory.m[8067] == 0
+    cpu.memory.x[0] = 1
+    cpu.scan(MS, MS)
+    assert cpu.memory.m[8067] == 1 and cpu.memory.d[8067] == 6705
+    assert cpu.memory.d[8069] == 2 and cpu.memory.m[0] == 1  # later rungs still run
+
+
+def test_to_and_from_words_and_pairs_low_word_first() -> None:
+    unit = BfmUnit({26: 0x4321, 27: 0x0001, 28: 0x0025})
+    cpu = make(
+        "LD M8000\nTO K0 K3 H100 K1\nDTO K0 K17 D0 K1\nTO K0 K20 D10 K2\n"
+        "FROM K0 K28 D20 K1\nDFROM K0 K26 D22 K1\nFROM K0 D30 R0 K2\n",
+        units={0: unit},
+    )
+    mem = cpu.memory
+    mem.set_s32("D", 0, 100_000)
+    mem.d[10], mem.d[11] = 7, 8
+    mem.d[30] = 27
+    cpu.scan(0, MS)
+    assert unit.writes == [(3, 0x100), (17, 34464), (18, 1), (20, 7), (21, 8)]
+    assert mem.d[20] == 0x25
+    assert (mem.d[22], mem.d[23]) == (0x4321, 1)
+    assert mem.get_s32("D", 22) == 0x14321
+    assert (mem.r[0], mem.r[1]) == (1, 0x25)  # BFM number from D30 = 27
+    assert mem.m[8067] == 0
+
+
+def test_missing_unit_or_refused_bfm_sets_m8067_and_skips() -> None:
+    unit = BfmUnit()
+    cpu = make(
+        "LD X0\nFROM K3 K0 D0 K1\nLD X1\nTO K0 K40 K5 K1\nLD M8000\nMOV K9 D5\n",
+        units={0: unit},
+    )
+    mem = cpu.memory
+    mem.d[0] = 11
+    mem.x[0] = 1
+    cpu.scan(0, MS)
+    assert (mem.m[8067], mem.d[8067], mem.d[8069]) == (1, 6705, 2)
+    assert mem.d[0] == 11 and mem.d[5] == 9
+    mem.x[0], mem.x[1] = 0, 1
+    cpu.scan(MS, MS)
+    assert mem.d[8069] == 4 and unit.writes == []
+    cpu.stop()
+    cpu.run()
+    assert mem.m[8067] == 0  # cleared at STOP -> RUN
+    cpu.units[3] = BfmUnit({0: 42})  # the dict is used by reference
+    mem.x[0], mem.x[1] = 1, 0
+    cpu.scan(2 * MS, MS)
+    assert mem.d[0] == 42 and mem.m[8067] == 0
+
+
+def test_idle_aware_port_skips_idle_calls_until_its_epoch_changes() -> None:
+    assert isinstance(IdlePort(), IdleAwarePort)
+    assert not isinstance(RecordingPort(), IdleAwarePort)
+    port = IdlePort(PositioningResult(complete=True, abnormal=True))
+    cpu = make(PROG, positioning=port)
+    mem = cpu.memory
+    mem.x[1] = 1  # DSZR (index 7) energized throughout; the others start idle
+
+    def scan_keys(t_ms: int) -> list[tuple[int, bool]]:
+        port.calls.clear()
+        cpu.scan(t_ms * MS, MS)
+        return [(key, energized) for key, _, energized in port.calls]
+
+    # the first call of every instruction reaches the port
+    assert scan_keys(0) == [(1, False), (7, True), (9, False), (11, False), (13, False)]
+    mem.m[8029] = mem.m[8329] = 1
+    assert scan_keys(1) == [(7, True)]
+    # the skipped DDRVA still wrote the "nothing" result before M0/M1 copied it
+    assert (mem.m[0], mem.m[1]) == (0, 0)
+    mem.x[0] = 1  # DDRVA energized: called, and its falling edge is called too
+    assert scan_keys(2) == [(1, True), (7, True)]
+    assert (mem.m[0], mem.m[1]) == (1, 1)
+    mem.x[0] = 0
+    assert scan_keys(3) == [(1, False), (7, True)]
+    assert scan_keys(4) == [(7, True)]
+    port.epoch += 1  # the port's state was replaced: every idle instruction is asked again
+    assert scan_keys(5) == [(1, False), (7, True), (9, False), (11, False), (13, False)]
+    assert scan_keys(6) == [(7, True)]
+
+
+def test_skip_idle_needs_an_idle_aware_port() -> None:
+    cpu = FX3UCpu()
+    kw: dict[str, object] = {
+        "key": 0,
+        "name": "DDRVI",
+        "channel": 0,
+        "mem": cpu.memory,
+        "dir_table": None,
+        "dir_index": 0,
+        "dog": None,
+        "zero": None,
+        "error": OperationError(cpu.memory, 1),
+    }
+    with pytest.raises(TypeError, match="IdleAwarePort"):
+        PositioningCall(port=RecordingPort(), skip_idle=True, **kw)  # type: ignore[arg-type]
+    plain, forced = RecordingPort(), IdlePort()
+    for call in (
+        PositioningCall(port=plain, **kw),  # type: ignore[arg-type]
+        PositioningCall(port=forced, skip_idle=False, **kw),  # type: ignore[arg-type]
+    ):
+        call(0)
+        call(0)
+    assert len(plain.calls) == 2 and len(forced.calls) == 2  # both called while idle
