@@ -4,7 +4,7 @@
     python benchmarks/bench_cell.py --boxes 3  # a shorter job
     python benchmarks/bench_cell.py --no-profile
 
-Driven in lockstep through the register contract (hmi.lockstep), exactly as the tests do;
+Driven by the HMI's job runner over an in-process lockstep link (benchmarks/lockstep_job.py);
 the exactness check (every box at its pulse coordinate, encoder within PA10) runs as well, so
 the figure is for the exact model, not a shortcut.
 """
@@ -17,50 +17,26 @@ import io
 import pstats
 import time
 
+from lockstep_job import run_lockstep_job
+
 from cellspec.loader import load_cell
 from emulator.cell import Cell
-from hmi.linkage import link
-from hmi.lockstep import LockstepDriver
-from hmi.plan import plan_job
 
 
 def run(boxes: int | None) -> dict[str, float]:
-    desc = load_cell()
-    job = plan_job(desc, boxes=boxes)
-    cell = Cell(desc)
-    drv = LockstepDriver(cell)
+    cell = Cell(load_cell())
     t0 = time.perf_counter()
-    drv.home()
-    home_s = cell.now_ns / 1e9
-    f_max, f_min = desc.motion.f_max_hz, desc.motion.f_min_hz
-
-    def go(target: tuple[int, int, int, int]) -> None:
-        lm = link(drv.positions(), target, f_max_hz=f_max, f_min_hz=f_min)
-        freqs = tuple(lm.freq_hz(a) for a in "xyzw")
-        drv.move(target, freqs, expected_s=lm.duration_s)  # type: ignore[arg-type]
-
-    go(job.boxes[0].point("P").joints.as_tuple())
-    worst = 0.0
-    for box in job.boxes:
-        for seg in box.segments:
-            go(seg.move.target_pls)
-            if seg.action == "grip":
-                drv.grip()
-            elif seg.action == "release":
-                drv.release()
-                for i, a in enumerate("xyzw"):
-                    err = abs(cell.encoder_in_command_pulses(a) - seg.move.target_pls[i])
-                    worst = max(worst, err)
+    job = run_lockstep_job(cell, boxes)
     wall = time.perf_counter() - t0
     sim = cell.now_ns / 1e9
     return {
         "boxes": len(cell.placements),
-        "homing_sim_s": home_s,
+        "homing_sim_s": job.homing_sim_s,
         "sim_s": sim,
         "wall_s": wall,
         "ratio": sim / wall,
         "scans_per_s": cell.scans / wall,
-        "worst_encoder_error_pls": worst,
+        "worst_encoder_error_pls": job.worst_release_error_pls,
     }
 
 

@@ -14,6 +14,7 @@ is bench_cell.py's. On CPython 3.11 a scan's wall time follows its bytecode coun
 from __future__ import annotations
 
 import argparse
+import asyncio
 import sys
 from collections import Counter
 from collections.abc import Callable
@@ -23,8 +24,9 @@ from typing import Any
 
 from cellspec.loader import load_cell
 from emulator.cell import Cell
+from hmi.client import PlcClient
 from hmi.linkage import link
-from hmi.lockstep import LockstepDriver
+from hmi.links import LockstepLink
 from hmi.plan import plan_job
 from protocols import contract
 
@@ -38,18 +40,18 @@ def phases() -> tuple[Cell, dict[str, dict[str, Any]]]:
     desc = load_cell()
     job = plan_job(desc, boxes=1)
     cell = Cell(desc)
-    drv = LockstepDriver(cell)
-    drv.home()
+    plc = PlcClient(LockstepLink(cell))
+    here = asyncio.run(plc.home()).positions_pls
     idle = cell.snapshot()
     target = job.boxes[0].point("P").joints.as_tuple()
-    lm = link(drv.positions(), target, f_max_hz=desc.motion.f_max_hz, f_min_hz=desc.motion.f_min_hz)
+    lm = link(here, target, f_max_hz=desc.motion.f_max_hz, f_min_hz=desc.motion.f_min_hz)
     mem, index = cell.memory, contract.INDEX
     for i, axis in enumerate("xyzw"):
         mem.set_s32("D", index["target_x"] + 2 * i, target[i])
         mem.set_s32("D", index["freq_x"] + 2 * i, lm.freq_hz(axis))
-    drv.command("cmd_move")
+    asyncio.run(plc.command("cmd_move"))
     cell.step(int(lm.duration_s * 250))  # a quarter of the way: every axis at speed
-    if not drv.flag("st_moving"):
+    if not asyncio.run(plc.status()).flag("st_moving"):
         raise SystemExit("the move did not start: the benchmark's set-up is wrong")
     return cell, {"move": cell.snapshot(), "idle": idle}
 

@@ -12,38 +12,15 @@ import argparse
 import hashlib
 import json
 
+from lockstep_job import run_lockstep_job
+
 from cellspec.loader import load_cell
 from emulator.cell import Cell
-from hmi.linkage import link
-from hmi.lockstep import LockstepDriver
-from hmi.plan import plan_job
 
 
 def fingerprint(boxes: int) -> dict[str, object]:
-    desc = load_cell()
-    job = plan_job(desc, boxes=boxes)
-    cell = Cell(desc)
-    drv = LockstepDriver(cell)
-    drv.home()
-    f_max, f_min = desc.motion.f_max_hz, desc.motion.f_min_hz
-
-    def go(target: tuple[int, int, int, int]) -> None:
-        lm = link(drv.positions(), target, f_max_hz=f_max, f_min_hz=f_min)
-        freqs = tuple(lm.freq_hz(a) for a in "xyzw")
-        drv.move(target, freqs, expected_s=lm.duration_s)  # type: ignore[arg-type]
-
-    go(job.boxes[0].point("P").joints.as_tuple())
-    worst = 0.0
-    for box in job.boxes:
-        for seg in box.segments:
-            go(seg.move.target_pls)
-            if seg.action == "grip":
-                drv.grip()
-            elif seg.action == "release":
-                drv.release()
-                for i, a in enumerate("xyzw"):
-                    err = abs(cell.encoder_in_command_pulses(a) - seg.move.target_pls[i])
-                    worst = max(worst, err)
+    cell = Cell(load_cell())
+    worst = run_lockstep_job(cell, boxes).worst_release_error_pls
     blob = json.dumps(cell.snapshot(), sort_keys=True).encode()
     return {
         "boxes": len(cell.placements),
@@ -54,7 +31,7 @@ def fingerprint(boxes: int) -> dict[str, object]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--boxes", type=int, default=2)
     args = ap.parse_args()
     print(json.dumps(fingerprint(args.boxes)))

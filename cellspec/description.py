@@ -8,26 +8,16 @@ Derived quantities (x_div, y_div, z_div, w_div, the wrist ratio) are properties,
 so they cannot disagree with the transmission they come from.
 
 The loader is `cellspec.loader` (`load_cell`, `loads_cell`); the emulator's own sections
-([plc], [io], [drives], [switches], [start]) are `emulator.cell.config`.
+([plc], [io], [drives], [switches], [start], [gripper]) are read by `emulator.cell.config`.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any
 
-if TYPE_CHECKING:
-    from emulator.cell.config import EmulatorConfig
-
-# FX3U DRVA/DDRVA 32-bit target range (HARDWARE.md "Positioning instructions", tag R).
-FX3U_POSITION_LIMIT_PLS = 999_999
-# FX3U DRVA/DDRVA output frequency range, Hz (HARDWARE.md "Positioning instructions", tag R).
-FX3U_FREQ_MIN_HZ = 10
-FX3U_FREQ_MAX_HZ = 100_000
-# MR-J4-A PA05 command pulses per revolution, 1000..1,000,000 (HARDWARE.md MR-J4-A, tag R).
-MRJ4_PA05_MIN = 1_000
-MRJ4_PA05_MAX = 1_000_000
 # eq. 4 (asin) gives |θ1| ≤ 90° and eq. 7 (atan, with x_d + R_xy > 0) gives |θ2| < 90°:
 # outside these the paper's two-plane solution is not the inverse of its own eqs. 10-16.
 KINEMATIC_ANGLE_LIMIT_DEG = 90.0
@@ -153,8 +143,11 @@ class Motion:
 class CellDescription:
     """The whole cell. `source` names the file it was read from (for messages).
 
-    `emulator` holds the emulator's own sections ([plc], [io], [drives], [switches], [start],
-    [gripper]; all optional, see emulator.cell.config)."""
+    `emulator_sections` holds the emulator's own sections ([plc], [io], [drives], [switches],
+    [start], [gripper]; all optional) as parsed and not yet validated: the emulator reads them
+    (emulator.cell.config) when a Cell is built, so this side never loads a device model.
+    `document` is the whole TOML document the description was built from (after layering over
+    the defaults), for `--print-config`."""
 
     geometry: Geometry
     axes: Axes
@@ -163,4 +156,5 @@ class CellDescription:
     path: PathHeights
     motion: Motion
     source: str
-    emulator: EmulatorConfig
+    emulator_sections: Mapping[str, Any]
+    document: Mapping[str, Any]

@@ -10,17 +10,16 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
+from typing import Any
+
+import tomli_w
 
 from cellspec.description import (
     DEFAULT_CELL_RESOURCE,
-    FX3U_FREQ_MAX_HZ,
-    FX3U_FREQ_MIN_HZ,
-    FX3U_POSITION_LIMIT_PLS,
     KINEMATIC_ANGLE_LIMIT_DEG,
-    MRJ4_PA05_MAX,
-    MRJ4_PA05_MIN,
     Axes,
     CellDescription,
     Geometry,
@@ -33,7 +32,16 @@ from cellspec.description import (
     Teach,
 )
 from cellspec.errors import ConfigError
+from cellspec.hardware import (
+    FX3U_FREQ_MAX_HZ,
+    FX3U_FREQ_MIN_HZ,
+    FX3U_POSITION_LIMIT_PLS,
+    MRJ4_PA05_MAX,
+    MRJ4_PA05_MIN,
+)
 from cellspec.table import Table
+
+DEFAULT_SOURCE = f"<default {DEFAULT_CELL_RESOURCE}>"
 
 
 def _read_geometry(t: Table) -> Geometry:
@@ -181,9 +189,15 @@ def _read_motion(t: Table) -> Motion:
     return m
 
 
-def _build(root: Table, source: str) -> CellDescription:
-    from emulator.cell.config import read_emulator_sections  # cycle, cut in the next commit
+# The emulator's own sections: passed through unread here (emulator.cell.config reads and
+# validates them when a Cell is built), so that the HMI side never loads a device model.
+EMULATOR_SECTIONS = ("plc", "io", "drives", "switches", "start", "gripper")
+# Bound on a cell file (a real one is ~4 KiB): /dev/zero or a wrong file is refused, not read.
+MAX_CELL_FILE_BYTES = 1 << 20
 
+
+def _build(root: Table, source: str) -> CellDescription:
+    sections = {name: root.table(name).raw() for name in EMULATOR_SECTIONS if root.has(name)}
     geometry = _read_geometry(root.table("geometry"))
     axes = _read_axes(root.table("axes"), geometry)
     cell = CellDescription(
@@ -194,31 +208,74 @@ def _build(root: Table, source: str) -> CellDescription:
         path=_read_path(root.table("path")),
         motion=_read_motion(root.table("motion")),
         source=source,
-        emulator=read_emulator_sections(root, axes, file=source),
+        emulator_sections=sections,
+        document=root.raw(),
     )
-    root.finish()
+    root.finish(also_allowed=EMULATOR_SECTIONS)
     return cell
 
 
-def loads_cell(text: str, *, file: str = "<string>") -> CellDescription:
-    """Parse and validate a cell description from TOML text; `file` names it in errors."""
+def _parse(text: str, file: str) -> dict[str, Any]:
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"not valid TOML: {exc}", file=file) from exc
+
+
+def _default_text() -> str:
+    ref = resources.files("cellspec").joinpath("data", DEFAULT_CELL_RESOURCE)
+    return ref.read_text(encoding="utf-8")
+
+
+def layered(base: Mapping[str, Any], changes: Mapping[str, Any]) -> dict[str, Any]:
+    """`changes` over `base`: tables merge key by key (recursively), any other value replaces."""
+    out = dict(base)
+    for key, value in changes.items():
+        old = out.get(key)
+        if isinstance(old, Mapping) and isinstance(value, Mapping):
+            out[key] = layered(old, value)
+        else:
+            out[key] = value
+    return out
+
+
+def loads_cell(
+    text: str, *, file: str = "<string>", over_defaults: bool = False
+) -> CellDescription:
+    """Parse and validate a cell description from TOML text; `file` names it in errors.
+
+    With `over_defaults` the text may hold only the keys it changes: it is layered over the
+    shipped `cellspec/data/cell.toml` (see `layered`) before validation."""
+    data = _parse(text, file)
+    if over_defaults:
+        data = layered(_parse(_default_text(), DEFAULT_SOURCE), data)
     return _build(Table(data, file=file, prefix=""), file)
 
 
-def load_cell(path: str | Path | None = None) -> CellDescription:
-    """Load a cell description file; None loads the packaged default `cellspec/data/cell.toml`."""
-    if path is None:
-        ref = resources.files("cellspec").joinpath("data", DEFAULT_CELL_RESOURCE)
-        return loads_cell(ref.read_text(encoding="utf-8"), file=f"<default {ref.name}>")
+def read_cell_text(path: str | Path) -> str:
+    """A cell file's text, bounded (`MAX_CELL_FILE_BYTES`); errors name the file."""
     file = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        with open(path, "rb") as f:
+            raw = f.read(MAX_CELL_FILE_BYTES + 1)
     except OSError as exc:
         raise ConfigError(f"cannot read: {exc.strerror}", file=file) from exc
+    if len(raw) > MAX_CELL_FILE_BYTES:
+        raise ConfigError(f"larger than {MAX_CELL_FILE_BYTES} bytes: not a cell file", file=file)
+    try:
+        return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"not UTF-8 text: {exc}", file=file) from exc
-    return loads_cell(text, file=file)
+
+
+def load_cell(path: str | Path | None = None) -> CellDescription:
+    """Load a cell file layered over the shipped defaults (it may hold only the keys it
+    changes); None loads the packaged default `cellspec/data/cell.toml` alone."""
+    if path is None:
+        return loads_cell(_default_text(), file=DEFAULT_SOURCE)
+    return loads_cell(read_cell_text(path), file=str(path), over_defaults=True)
+
+
+def to_toml(document: Mapping[str, Any]) -> str:
+    """A cell document (as `CellDescription.document`) as TOML text, for --print-config."""
+    return tomli_w.dumps(document)

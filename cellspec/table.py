@@ -112,11 +112,12 @@ class Table:
             raise self.error(key, value, "must be a table")
         return Table(value, file=self._file, prefix=f"{self._prefix}{key}.")
 
-    def finish(self) -> None:
-        """Reject every key of this table that no reader asked for."""
+    def finish(self, *, also_allowed: tuple[builtins.str, ...] = ()) -> None:
+        """Reject every key of this table that no reader asked for (`also_allowed` names
+        optional keys that may be absent, for the message)."""
         unknown = sorted(k for k in self._data if k not in self._seen)
         if unknown:
-            allowed = ", ".join(sorted(self._seen)) or "(none)"
+            allowed = ", ".join(sorted(self._seen | set(also_allowed))) or "(none)"
             raise self.error(
                 unknown[0], self._data[unknown[0]], f"unknown key; allowed here: {allowed}"
             )

@@ -1,64 +1,50 @@
-"""The HMI's view of the PLC: the register contract over Modbus TCP, nothing else.
+"""The HMI's view of the PLC: the register contract over a link, nothing else.
 
-Everything here goes through Modbus requests to the addresses of `protocols.modbus_map` and the
-devices of `protocols.contract`, so it drives a real FX3U running the same program just the same.
+`PlcClient` drives the palletizer program through the devices of `protocols.contract`, over a
+link (hmi/links.py): Modbus TCP to a real FX3U or `palletizer emulator`, or an in-process cell
+in lockstep for tests and benchmarks. It is the one driver of the contract: the same rules hold
+whichever way it reaches the PLC.
 
 Rules that matter to an operator:
 - a command is written once. If the connection fails while a command is in flight the client
   raises `ConnectionLostError` and never resends it (the PLC may or may not have seen it);
-- an alarm seen while waiting raises `PlcAlarmError` with the alarm bits spelled out;
-- every wait has a timeout (`HmiTimeoutError`).
+- an alarm seen while waiting raises `PlcAlarmError` with the alarm bits spelled out, once the
+  PLC has taken the command (an alarm before it may be one the command clears);
+- every wait has a timeout (`HmiTimeoutError`), in the link's clock.
 """
 
 from __future__ import annotations
 
-import asyncio
-import logging
-import time
-from collections.abc import Awaitable, Callable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Any, Self
+from typing import Self
 
-from pymodbus.client import AsyncModbusTcpClient
-from pymodbus.exceptions import ModbusException
-
-from cellspec.errors import PalletizerError
+from cellspec.devices import to_s32
+from hmi.errors import (
+    ConnectionLostError,
+    HmiError,
+    HmiTimeoutError,
+    ModbusRefusedError,
+    PlcAlarmError,
+)
+from hmi.links import Link, LockstepLink, ModbusLink
 from protocols import contract
-from protocols.modbus_map import bit_address, register_address
+
+__all__ = [
+    "ConnectionLostError",
+    "HmiError",
+    "HmiTimeoutError",
+    "LockstepLink",
+    "ModbusLink",
+    "ModbusRefusedError",
+    "PlcAlarmError",
+    "PlcClient",
+    "PlcStatus",
+    "Pulses4",
+]
 
 Pulses4 = tuple[int, int, int, int]
-
-# pymodbus logs a failed request at ERROR level together with a hex dump of the last frames;
-# with no logging configured, Python's last-resort handler prints that to stderr, burying the
-# one line the HMI prints. This client reports every failure as an exception instead, so give
-# pymodbus a NullHandler: an application that configures logging still sees its records.
-logging.getLogger("pymodbus").addHandler(logging.NullHandler())
-
-
-class HmiError(PalletizerError):
-    """Something the HMI cannot carry on from; the job stops."""
-
-
-class ConnectionLostError(HmiError):
-    """The Modbus connection failed; an in-flight command is not resent."""
-
-
-class PlcAlarmError(HmiError):
-    """The PLC reports an alarm (its own or a drive's)."""
-
-    def __init__(self, code: int, while_doing: str) -> None:
-        meanings = ", ".join(contract.describe_alarm(code)) or "unknown"
-        super().__init__(f"PLC alarm while {while_doing}: D30 = 0x{code:04X} ({meanings})")
-        self.code = code
-
-
-class HmiTimeoutError(HmiError):
-    """A command did not finish in time."""
-
-
-class ModbusRefusedError(HmiError):
-    """The PLC answered a request with a Modbus exception."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,8 +77,7 @@ class PlcStatus:
 
 
 def _s32(lo: int, hi: int) -> int:
-    v = lo | (hi << 16)
-    return v - (1 << 32) if v & 0x80000000 else v
+    return to_s32(lo | (hi << 16))
 
 
 def _words32(values: Sequence[int]) -> list[int]:
@@ -103,29 +88,24 @@ def _words32(values: Sequence[int]) -> list[int]:
 
 
 class PlcClient:
-    """Async client for the palletizer program. Use as `async with PlcClient(...) as plc:`."""
+    """Async driver of the palletizer program over a link. Use as
+    `async with PlcClient(ModbusLink(host=..., port=...)) as plc:` or
+    `async with PlcClient(LockstepLink(cell)) as plc:`."""
 
     def __init__(
-        self,
-        *,
-        host: str = "127.0.0.1",
-        port: int = 5020,
-        unit: int = 1,
-        timeout_s: float = 3.0,
-        poll_interval_s: float = 0.0,
+        self, link: Link, *, poll_interval_s: float = 0.0, settle_fraction: float = 0.0
     ) -> None:
-        self.host = host
-        self.port = port
-        self.unit = unit
+        """`settle_fraction`: the part of a move's expected duration (`move(expected_s=)`) not
+        polled. 0 over TCP, where the PLC's pace is not known; e.g. 0.9 in lockstep, where it
+        saves most polls and changes nothing (the scans run all the same)."""
+        if not 0.0 <= settle_fraction < 1.0:
+            raise ValueError(f"settle_fraction {settle_fraction} must lie in [0, 1)")
+        self.link = link
         self.poll_interval_s = poll_interval_s
-        # retries=0: a request that times out is never sent twice (a move must not repeat).
-        self._client = AsyncModbusTcpClient(
-            host, port=port, timeout=timeout_s, retries=0, reconnect_delay=0
-        )
+        self.settle_fraction = settle_fraction
 
     async def __aenter__(self) -> Self:
-        if not await self._client.connect():
-            raise ConnectionLostError(f"cannot connect to the PLC at {self.host}:{self.port}")
+        await self.link.open()
         return self
 
     async def __aexit__(
@@ -134,41 +114,17 @@ class PlcClient:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        self._client.close()
+        await self.link.close()
 
     # ---- raw access, each a single request ----
-    async def _call(self, what: str, request: Callable[[], Awaitable[Any]]) -> Any:
-        try:
-            response = await request()
-        except (TimeoutError, ModbusException, OSError) as exc:
-            raise ConnectionLostError(
-                f"Modbus connection to {self.host}:{self.port} lost during {what}: {exc}"
-            ) from exc
-        if response.isError():
-            raise ModbusRefusedError(f"PLC refused {what}: {response}")
-        return response
-
     async def read_registers(self, first: int, count: int) -> list[int]:
-        address = register_address(f"D{first}")
-        resp = await self._call(
-            f"read D{first}..D{first + count - 1}",
-            lambda: self._client.read_holding_registers(address, count=count, device_id=self.unit),
-        )
-        return list(resp.registers)
+        return await self.link.read_registers(first, count)
 
     async def write_registers(self, first: int, values: Sequence[int]) -> None:
-        address = register_address(f"D{first}")
-        await self._call(
-            f"write D{first}..D{first + len(values) - 1}",
-            lambda: self._client.write_registers(address, list(values), device_id=self.unit),
-        )
+        await self.link.write_registers(first, values)
 
     async def write_bit(self, device: str, value: bool) -> None:
-        address = bit_address(device)
-        await self._call(
-            f"write {device}",
-            lambda: self._client.write_coil(address, value, device_id=self.unit),
-        )
+        await self.link.write_bit(device, value)
 
     # ---- the contract ----
     async def status(self) -> PlcStatus:
@@ -199,11 +155,16 @@ class PlcClient:
         what: str,
         timeout_s: float,
         command: str | None = None,
+        settle_s: float = 0.0,
     ) -> PlcStatus:
         """Poll until `done(status)`; raise on alarm or timeout. While `command` is still ON
         the PLC has not taken it yet, so neither `done` (it may describe an old move) nor the
-        alarm (homing clears a limit-switch alarm) is judged yet."""
-        deadline = time.monotonic() + timeout_s
+        alarm (homing clears a limit-switch alarm) is judged yet. `settle_s`: a time in which
+        the PLC cannot be done (most of a move of known length), waited before polling."""
+        link = self.link
+        deadline = link.now_s() + timeout_s
+        if settle_s > 0.0:
+            await link.sleep(settle_s)
         while True:
             st = await self.status()
             pending = command is not None and st.flag(command)
@@ -211,9 +172,9 @@ class PlcClient:
                 raise PlcAlarmError(st.alarm_code, what)
             if not pending and done(st):
                 return st
-            if time.monotonic() > deadline:
+            if link.now_s() > deadline:
                 raise HmiTimeoutError(f"{what} did not finish within {timeout_s:.1f} s")
-            await asyncio.sleep(self.poll_interval_s)
+            await link.sleep(self.poll_interval_s)
 
     async def home(self, *, timeout_s: float = 600.0) -> PlcStatus:
         await self.command("cmd_home")
@@ -224,8 +185,11 @@ class PlcClient:
             command="cmd_home",
         )
 
-    async def move(self, targets: Pulses4, freqs_hz: Pulses4, *, timeout_s: float) -> PlcStatus:
-        """One linked absolute move (eqs. 17-18 frequencies given). Written once, never resent."""
+    async def move(
+        self, targets: Pulses4, freqs_hz: Pulses4, *, timeout_s: float, expected_s: float = 0.0
+    ) -> PlcStatus:
+        """One linked absolute move (eqs. 17-18 frequencies given). Written once, never resent.
+        `expected_s`: the planned duration (PLC time), see `settle_fraction`."""
         await self.write_registers(contract.INDEX["target_x"], _words32(targets))
         await self.write_registers(contract.INDEX["freq_x"], _words32(freqs_hz))
         await self.command("cmd_move")
@@ -234,6 +198,7 @@ class PlcClient:
             what=f"move to {targets}",
             timeout_s=timeout_s,
             command="cmd_move",
+            settle_s=self.settle_fraction * expected_s,
         )
 
     async def grip(self, *, timeout_s: float = 10.0) -> PlcStatus:
@@ -254,15 +219,15 @@ class PlcClient:
     async def reset(self, *, timeout_s: float = 10.0) -> PlcStatus:
         """Reset alarms. Returns the status after the reset; raises if the alarm stays."""
         await self.command("cmd_reset")
-        await asyncio.sleep(0)
-        deadline = time.monotonic() + timeout_s
+        link = self.link
+        deadline = link.now_s() + timeout_s
         while True:
             st = await self.status()
             if not st.flag("cmd_reset") and not st.alarm:
                 return st
-            if time.monotonic() > deadline:
+            if link.now_s() > deadline:
                 raise PlcAlarmError(st.alarm_code, "reset (the cause is still present)")
-            await asyncio.sleep(self.poll_interval_s)
+            await link.sleep(self.poll_interval_s)
 
     async def clear_box_count(self) -> None:
         await self.write_registers(contract.INDEX["boxes_placed"], [0])

@@ -69,7 +69,7 @@ async def move_linked(
     lm = link(start, target, f_max_hz=f_max_hz, f_min_hz=f_min_hz)
     freqs: Pulses4 = tuple(lm.freq_hz(a) for a in contract.AXES)  # type: ignore[assignment]
     timeout = move_timeout_s(lm.duration_s, time_scale=time_scale)
-    st = await plc.move(target, freqs, timeout_s=timeout)
+    st = await plc.move(target, freqs, timeout_s=timeout, expected_s=lm.duration_s)
     if st.positions_pls != target:
         raise ArrivalError(
             f"move to {target} ended at {st.positions_pls} (PLC current values differ)"

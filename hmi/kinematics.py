@@ -29,14 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from cellspec.description import (
-    FX3U_POSITION_LIMIT_PLS,
-    Axes,
-    CellDescription,
-    Geometry,
-    RotaryAxis,
-)
+from cellspec.description import Axes, CellDescription, Geometry, RotaryAxis
 from cellspec.errors import UnreachableError
+from cellspec.hardware import FX3U_POSITION_LIMIT_PLS
 
 FloatArray = npt.NDArray[np.float64]
 ArrayLike = npt.ArrayLike

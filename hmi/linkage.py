@@ -19,8 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from cellspec.description import FX3U_FREQ_MAX_HZ, FX3U_FREQ_MIN_HZ, FX3U_POSITION_LIMIT_PLS
 from cellspec.errors import ParameterError, UnreachableError
+from cellspec.hardware import FX3U_FREQ_MAX_HZ, FX3U_FREQ_MIN_HZ, FX3U_POSITION_LIMIT_PLS
 
 AXIS_NAMES = ("x", "y", "z", "w")
 Pulses4 = tuple[int, int, int, int]

@@ -20,6 +20,7 @@ from emulator.cell import AXES, Cell
 from emulator.plc.positioning.devices import M_BUSY, m_block
 from hmi.client import PlcClient
 from hmi.job import ProgressBar, run_job
+from hmi.links import ModbusLink
 from hmi.plan import plan_job
 from protocols import contract
 from protocols.modbus_server import ModbusServer
@@ -159,7 +160,7 @@ async def run_demo(
             host, port = server.address
             # wall seconds per simulated second: the HMI's time-outs stretch with a slow pace
             scale = 1.0 if speed is None else max(1.0, 1.0 / speed)
-            async with PlcClient(host=host, port=port, poll_interval_s=poll_s) as plc:
+            async with PlcClient(ModbusLink(host=host, port=port), poll_interval_s=poll_s) as plc:
                 await plc.home(timeout_s=HOME_TIMEOUT_S * scale)
                 homed_ns = cell.now_ns
                 bar = ProgressBar() if progress else None

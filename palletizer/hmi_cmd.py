@@ -24,6 +24,7 @@ from cellspec.loader import load_cell
 from hmi.client import HmiError, PlcClient
 from hmi.job import ProgressBar, move_linked, run_job
 from hmi.kinematics import Kinematics, round_pls
+from hmi.links import ModbusLink
 from hmi.plan import plan_job
 from palletizer.args import boxes, positive_seconds, whole_number
 from protocols import contract
@@ -130,9 +131,8 @@ _OPERATIONS: dict[str, Callable[[PlcClient, argparse.Namespace], Awaitable[None]
 
 
 async def _operate(args: argparse.Namespace) -> None:
-    async with PlcClient(
-        host=args.host, port=args.port, unit=args.unit, timeout_s=args.timeout
-    ) as plc:
+    link = ModbusLink(host=args.host, port=args.port, unit=args.unit, timeout_s=args.timeout)
+    async with PlcClient(link) as plc:
         await _OPERATIONS[args.operation](plc, args)
 
 

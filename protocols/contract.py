@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 
-from emulator.plc.devices import DeviceRef, parse_device
+from cellspec.devices import DeviceRef, parse_device
 
 AXES = ("x", "y", "z", "w")
 

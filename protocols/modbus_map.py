@@ -14,8 +14,8 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+from cellspec.devices import DeviceRef, format_device, parse_device
 from cellspec.errors import DeviceError
-from emulator.plc.devices import DeviceRef, format_device, parse_device
 
 
 class Encoding(enum.Enum):

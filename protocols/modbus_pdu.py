@@ -14,7 +14,8 @@ import logging
 import sys
 from array import array
 
-from emulator.plc.devices import C32_FIRST, DeviceMemory, to_s32
+from cellspec.devices import C32_FIRST, to_s32
+from emulator.plc.devices import DeviceMemory
 from protocols.modbus_map import (
     FC17_MAX_WRITE,
     FUNCTIONS,

@@ -20,6 +20,7 @@ from typing import Any
 
 from cellspec.description import CellDescription
 from cellspec.loader import load_cell
+from emulator.cell.config import emulator_config
 from emulator.drive.mrj4a import MRJ4A
 from emulator.mechanics.robot import Robot, joint_to_enc_linear, joint_to_enc_rotary
 from emulator.plc.cpu import FX3UCpu
@@ -82,7 +83,7 @@ class Cell:
         program_file: str = "palletizer.il",
     ) -> None:
         self.desc = desc if desc is not None else load_cell()
-        emu = self.desc.emulator
+        self.config = emu = emulator_config(self.desc)
         self.scan_period_ns = emu.plc.scan_period_ns
         self.io = emu.io
         self.now_ns = 0
@@ -109,7 +110,7 @@ class Cell:
     # ---- construction ----
     def _place_start(self) -> None:
         """Put every shaft where [start] says the machine stands at power-on."""
-        axes, st = self.desc.axes, self.desc.emulator.start
+        axes, st = self.desc.axes, self.config.start
         shafts = {
             "x": joint_to_enc_linear(st.x_mm, axes.x),
             "y": joint_to_enc_rotary(math.radians(st.y_deg), axes.y),

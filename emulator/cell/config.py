@@ -11,7 +11,7 @@ import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from cellspec.description import Axes
+from cellspec.description import Axes, CellDescription
 from cellspec.errors import ConfigError, ParameterError
 from cellspec.table import Table
 from emulator.cell.wiring import IoAssignment, build_io
@@ -84,8 +84,15 @@ def default_emulator(axes: Axes) -> EmulatorConfig:
     )
 
 
+def emulator_config(desc: CellDescription) -> EmulatorConfig:
+    """Read and validate the emulator's sections of a cell description (the loader in
+    cellspec passes them through unread); errors name the description's file and key."""
+    root = Table(desc.emulator_sections, file=desc.source, prefix="")
+    return read_emulator_sections(root, desc.axes, file=desc.source)
+
+
 def read_emulator_sections(root: Table, axes: Axes, *, file: str) -> EmulatorConfig:
-    """Read the optional emulator sections from the root table (before root.finish())."""
+    """Read the optional emulator sections from a table holding them."""
     base = default_emulator(axes)
     plc = base.plc
     if root.has("plc"):

@@ -12,8 +12,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+from cellspec.devices import DeviceRef, parse_device
 from cellspec.errors import ConfigError, DeviceError
-from emulator.plc.devices import DeviceRef, parse_device
 
 # signal -> (default device, meaning)
 INPUT_SIGNALS: Mapping[str, tuple[str, str]] = MappingProxyType(

@@ -11,8 +11,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from cellspec.description import MRJ4_PA05_MAX, MRJ4_PA05_MIN
 from cellspec.errors import ParameterError
+from cellspec.hardware import MRJ4_PA05_MAX, MRJ4_PA05_MIN
 
 ENCODER_PULSES_PER_REV = 4_194_304  # 22-bit encoder (HW, R: the seed states it)
 GEAR_RATIO_MIN = 1 / 27649  # MR-J4 allowed CMX/CDV range (R: widely quoted, not in HW)

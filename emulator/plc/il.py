@@ -13,8 +13,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from cellspec.devices import C32_FIRST, word_exists
 from cellspec.errors import ProgramError
-from emulator.plc.devices import C32_FIRST, word_exists
 from emulator.plc.instructions import (
     Group,
     Operand,

@@ -17,8 +17,7 @@ import re
 from dataclasses import dataclass
 from enum import Enum
 
-from cellspec.errors import DeviceError
-from emulator.plc.devices import (
+from cellspec.devices import (
     C32_FIRST,
     M_GENERAL_END,
     M_SPECIAL,
@@ -30,6 +29,7 @@ from emulator.plc.devices import (
     parse_device,
     word_exists,
 )
+from cellspec.errors import DeviceError
 
 
 class OperandError(Exception):

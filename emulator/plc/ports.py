@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
-from emulator.plc.devices import DeviceRef
+from cellspec.devices import DeviceRef
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,8 +13,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from cellspec.devices import DeviceRef
 from cellspec.errors import PalletizerError, StateError
-from emulator.plc.devices import DeviceMemory, DeviceRef
+from emulator.plc.devices import DeviceMemory
 from emulator.plc.ports import IdleAwarePort, PositioningPort, PositioningRequest, SpecialUnit
 
 # FX3U operation error code used for every run-time operand problem. 6705 is the FX3U's

@@ -9,7 +9,8 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-from emulator.plc.devices import C32_FIRST, C_COUNT, D_GENERAL_END, M_GENERAL_END, DeviceMemory
+from cellspec.devices import C32_FIRST, C_COUNT, D_GENERAL_END, M_GENERAL_END
+from emulator.plc.devices import DeviceMemory
 from emulator.plc.positioning.devices import POSITIONING_DEFAULT_WORDS
 
 # Clock relays (FX3U special M): period in ns. Square waves, 50 % duty, phase-locked to

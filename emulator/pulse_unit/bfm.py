@@ -7,15 +7,16 @@ so the table can be read (and documented, docs/positioning.md) on its own.
 
 from __future__ import annotations
 
+from cellspec.devices import to_s32
 from cellspec.errors import DeviceError
-from emulator.plc.devices import to_s32
+from cellspec.hardware import FX2N_1PG_ADDRESS_LIMIT_PLS, FX2N_1PG_FREQ_MAX_HZ, FX2N_1PG_FREQ_MIN_HZ
 from emulator.profile import Ramp
 
 MODEL_CODE = 5110  # BFM #30
 BFM_COUNT = 32
-MAX_SPEED_HZ = 100_000  # one output, 100 kHz max (paper, HARDWARE.md)
-MIN_SPEED_HZ = 10  # R
-MAX_ADDRESS_PLS = 999_999  # R: target/zero-point address range +-999,999
+MAX_SPEED_HZ = FX2N_1PG_FREQ_MAX_HZ
+MIN_SPEED_HZ = FX2N_1PG_FREQ_MIN_HZ
+MAX_ADDRESS_PLS = FX2N_1PG_ADDRESS_LIMIT_PLS  # target/zero-point address range
 
 # BFM numbers (HARDWARE.md "FX2N-1PG"); 32-bit items name their low word.
 BFM_PULSE_RATE = 0

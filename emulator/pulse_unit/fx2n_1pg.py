@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
+from cellspec.devices import to_s32
 from cellspec.errors import DeviceError, StateError
-from emulator.plc.devices import to_s32
 from emulator.profile import PulseProfile, Ramp, pulse_line
 from emulator.pulse_unit.bfm import (
     BFM_COMMAND,

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from cellspec.errors import ConfigError
-from cellspec.loader import load_cell, loads_cell
+from cellspec.loader import load_cell, loads_cell, to_toml
 
 DEFAULT_TEXT = resources.files("cellspec").joinpath("data", "cell.toml").read_text(encoding="utf-8")
 
@@ -58,7 +58,6 @@ def test_missing_file(tmp_path: Path) -> None:
          "geometry.rxy_mn", "400.0", "unknown key; allowed here: r_mm, rx_mm, rxy_mm, rz_mm"),
         (DEFAULT_TEXT + "\n[griper]\nclose_time_ms = 3\n",
          "griper", "{'close_time_ms': 3}", "unknown key"),
-        (DEFAULT_TEXT + "\n[gripper]\nforce_n = 3\n", "gripper.force_n", "3", "unknown key"),
         # bad types
         (edited("geometry", "r_mm", '"700"'), "geometry.r_mm", "'700'", "must be a number"),
         (edited("axes.x", "pulses_per_rev", "10000.0"), "axes.x.pulses_per_rev", "10000.0",
@@ -108,3 +107,40 @@ def test_missing_key() -> None:
 
 def test_not_toml() -> None:
     assert "not valid TOML" in error_of("[geometry\nr_mm = 1")
+
+
+def test_a_config_file_may_hold_only_the_keys_it_changes(tmp_path: Path) -> None:
+    path = tmp_path / "mine.toml"
+    path.write_text("[plc]\nscan_period_us = 500\n[pallet]\nlayers = 2\n", encoding="utf-8")
+    mine, default = load_cell(path), load_cell()
+    assert mine.pallet.layers == 2 and mine.pallet.rows == default.pallet.rows
+    assert mine.geometry == default.geometry and mine.teach == default.teach
+    assert mine.emulator_sections == {"plc": {"scan_period_us": 500}}
+    assert mine.source == str(path)
+
+
+def test_a_layered_file_still_names_its_own_file_key_and_rule(tmp_path: Path) -> None:
+    path = tmp_path / "mine.toml"
+    path.write_text("[pallet]\nlayers = 0\n", encoding="utf-8")
+    with pytest.raises(ConfigError) as info:
+        load_cell(path)
+    assert str(info.value).startswith(f"{path}:pallet.layers"), str(info.value)
+
+
+def test_the_merged_document_prints_as_toml_that_loads_to_the_same_cell(tmp_path: Path) -> None:
+    path = tmp_path / "mine.toml"
+    path.write_text("[geometry]\nr_mm = 710.0\n", encoding="utf-8")
+    mine = load_cell(path)
+    again = loads_cell(to_toml(mine.document), file="printed.toml")
+    assert again.geometry.r_mm == 710.0
+    assert (again.geometry, again.axes, again.teach, again.pallet) == (
+        mine.geometry,
+        mine.axes,
+        mine.teach,
+        mine.pallet,
+    )
+
+
+def test_an_unbounded_file_is_refused_without_reading_it_all() -> None:
+    with pytest.raises(ConfigError, match=r"^/dev/zero: larger than 1048576 bytes"):
+        load_cell("/dev/zero")

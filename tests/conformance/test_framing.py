@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from tests.conformance.conftest import Client, Target
+from tests.helpers.modbus_client import Client, Target
 
 
 def h(text: str) -> bytes:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.conformance.conftest import Client, Target
+from tests.helpers.modbus_client import Client, Target
 
 
 def h(text: str) -> bytes:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.e2e.conftest import run, running_emulator
+from tests.helpers.e2e import run, running_emulator
 
 HMI_OPERATIONS = ["home", "teach", "move", "grip", "release", "run", "status", "reset"]
 

@@ -10,7 +10,7 @@ import signal
 import subprocess
 import time
 
-from tests.e2e.conftest import ModbusProbe, hmi, palletizer, read_line, running_emulator
+from tests.helpers.e2e import ModbusProbe, hmi, palletizer, read_line, running_emulator
 
 CMD_MOVE_M = 11  # M11 (docs/register-map.md)
 ALARM_CODE_D = 30  # D30

@@ -15,7 +15,7 @@ import signal
 import tomllib
 from importlib import resources
 
-from tests.e2e.conftest import ModbusProbe, hmi, running_emulator
+from tests.helpers.e2e import ModbusProbe, hmi, running_emulator
 
 CELL = tomllib.loads(resources.files("cellspec").joinpath("data/cell.toml").read_text("utf-8"))
 BOXES = CELL["pallet"]["rows"] * CELL["pallet"]["columns"] * CELL["pallet"]["layers"]

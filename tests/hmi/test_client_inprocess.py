@@ -27,6 +27,7 @@ from cellspec.loader import load_cell
 from emulator.cell import Cell
 from hmi.client import ConnectionLostError, PlcAlarmError, PlcClient, Pulses4
 from hmi.job import Progress, run_job
+from hmi.links import ModbusLink
 from hmi.plan import plan_job
 from protocols.modbus_server import ModbusServer
 from protocols.pacing import CellRuntime
@@ -107,13 +108,13 @@ async def running_cell() -> AsyncIterator[Rig]:
 class CountingClient(PlcClient):
     """The real client; counts the linked moves the HMI issues (one `move` call each)."""
 
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(**kwargs)
+    def __init__(self, *, port: int) -> None:
+        super().__init__(ModbusLink(port=port))
         self.moves_issued = 0
 
-    async def move(self, targets: Pulses4, freqs_hz: Pulses4, *, timeout_s: float) -> Any:
+    async def move(self, targets: Pulses4, freqs_hz: Pulses4, **kwargs: Any) -> Any:
         self.moves_issued += 1
-        return await super().move(targets, freqs_hz, timeout_s=timeout_s)
+        return await super().move(targets, freqs_hz, **kwargs)
 
 
 async def scans_pass(cell: Cell, scans: int) -> None:
@@ -125,7 +126,7 @@ async def scans_pass(cell: Cell, scans: int) -> None:
 
 async def test_run_job_arrives_at_every_planned_pulse_coordinate() -> None:
     job = plan_job(load_cell(), boxes=2)
-    async with running_cell() as rig, PlcClient(port=rig.port) as plc:
+    async with running_cell() as rig, PlcClient(ModbusLink(port=rig.port)) as plc:
         homed = await asyncio.wait_for(plc.home(), HANG_GUARD_S)
         assert homed.positions_pls == (0, 0, 0, 0)  # DSZR clears the current values
         result = await asyncio.wait_for(run_job(plc, job), HANG_GUARD_S)
@@ -201,7 +202,7 @@ def _alarm_names(code: int) -> list[str]:
 
 
 async def test_a_move_before_homing_is_refused_by_the_plc_and_reset_clears_it() -> None:
-    async with running_cell() as rig, PlcClient(port=rig.port) as plc:
+    async with running_cell() as rig, PlcClient(ModbusLink(port=rig.port)) as plc:
         before = await plc.status()
         assert not before.homed and not before.alarm
         with pytest.raises(PlcAlarmError, match="move refused: not homed"):
@@ -228,7 +229,7 @@ async def test_the_server_going_away_mid_job_raises_connection_lost() -> None:
     rt = asyncio.create_task(runtime.run(), name="cell-runtime")
     try:
         port = server.address[1]
-        async with PlcClient(port=port, timeout_s=1.0) as plc:
+        async with PlcClient(ModbusLink(port=port, timeout_s=1.0)) as plc:
             await asyncio.wait_for(plc.home(), HANG_GUARD_S)
             job_task = asyncio.create_task(run_job(plc, job))
             while counter.count < 3 and not job_task.done():

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from emulator.plc.devices import C32_FIRST
+from cellspec.devices import C32_FIRST
 from emulator.plc.il import Instruction
 from emulator.plc.instructions import Operand
 

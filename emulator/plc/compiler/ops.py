@@ -12,6 +12,7 @@ from array import array
 from collections.abc import Mapping
 from typing import Any
 
+from cellspec.devices import C32_FIRST, DeviceRef
 from emulator.plc.compiler.expr import (
     BIT_TABLE,
     WORD_TABLE,
@@ -21,7 +22,7 @@ from emulator.plc.compiler.expr import (
     read_raw16,
     store,
 )
-from emulator.plc.devices import C32_FIRST, DeviceMemory, DeviceRef
+from emulator.plc.devices import DeviceMemory
 from emulator.plc.il import Instruction
 from emulator.plc.instructions import POSITIONING, Operand
 from emulator.plc.ports import PositioningPort, SpecialUnit

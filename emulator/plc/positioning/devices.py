@@ -9,8 +9,10 @@ Y000's block is D8340-D8349 / M8340-M8349; Y001 is +10, Y002 +20.
 
 from __future__ import annotations
 
+from cellspec.devices import to_s16
 from cellspec.errors import ParameterError
-from emulator.plc.devices import DeviceMemory, to_s16
+from cellspec.hardware import FX3U_FREQ_MAX_HZ, FX3U_FREQ_MIN_HZ, FX3U_POSITION_LIMIT_PLS
+from emulator.plc.devices import DeviceMemory
 from emulator.profile import Ramp
 
 CHANNELS = 3  # Y000, Y001, Y002 (Y003 needs an adapter: not modelled)
@@ -84,11 +86,13 @@ def _default_words() -> dict[int, int]:
 POSITIONING_DEFAULT_WORDS: dict[int, int] = _default_words()
 
 # Operand ranges (R): out of range is an abnormal end (M8329) with no pulses.
-MIN_FREQ_HZ = 10  # DRVI/DRVA/DSZR speeds
-MAX_FREQ_HZ = 100_000  # transistor main unit (S)
+MIN_FREQ_HZ = FX3U_FREQ_MIN_HZ  # DRVI/DRVA/DSZR speeds
+MAX_FREQ_HZ = FX3U_FREQ_MAX_HZ
 PLSY_MIN_FREQ_HZ = 1  # R: PLSY accepts any positive frequency up to MAX_FREQ_HZ
-PLSV_MAX_SPEED_HZ = 100_000  # R: PLSV |speed| 1..100,000 Hz, 0 = stop; beyond: abnormal end
-MAX_TARGET_PLS = 999_999  # DRVI amount / DRVA target, +-999,999 (R)
+PLSV_MAX_SPEED_HZ = (
+    FX3U_FREQ_MAX_HZ  # R: PLSV |speed| 1..100,000 Hz, 0 = stop; beyond: abnormal end
+)
+MAX_TARGET_PLS = FX3U_POSITION_LIMIT_PLS  # DRVI amount / DRVA target
 
 
 def d_block(channel: int) -> int:

@@ -23,8 +23,9 @@ from dataclasses import asdict, dataclass, field
 from enum import Enum
 from typing import Any
 
+from cellspec.devices import to_s16
 from cellspec.errors import StateError
-from emulator.plc.devices import DeviceMemory, to_s16
+from emulator.plc.devices import DeviceMemory
 from emulator.plc.ports import PositioningRequest
 from emulator.plc.positioning.devices import (
     D_CREEP,

@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import pytest
 
+from cellspec.devices import parse_device
 from cellspec.errors import ConfigError
 from cellspec.loader import load_cell, loads_cell
-from emulator.plc.devices import parse_device
+from emulator.cell.config import EmulatorConfig, emulator_config
 
-DEFAULT = load_cell()
+DEFAULT = emulator_config(load_cell())
 TEXT = (
     __import__("importlib.resources", fromlist=["files"])
     .files("cellspec")
@@ -20,8 +21,9 @@ TEXT = (
 )
 
 
-def load(extra: str):  # type: ignore[no-untyped-def]
-    return loads_cell(TEXT + "\n" + extra, file="cell-under-test.toml")
+def load(extra: str) -> EmulatorConfig:
+    """The emulator's sections are read when a Cell is built: `emulator_config` is that step."""
+    return emulator_config(loads_cell(TEXT + "\n" + extra, file="cell-under-test.toml"))
 
 
 def refusal(extra: str) -> str:
@@ -31,7 +33,7 @@ def refusal(extra: str) -> str:
 
 
 def test_the_sections_are_optional_and_default_to_the_papers_wiring() -> None:
-    emu = DEFAULT.emulator
+    emu = DEFAULT
     assert emu.plc.scan_period_ns == 1_000_000
     assert emu.io.outputs["x_pulse"] == parse_device("Y000")
     assert emu.io.outputs["x_sign"] == parse_device("Y010")
@@ -42,7 +44,7 @@ def test_the_sections_are_optional_and_default_to_the_papers_wiring() -> None:
     for axis in "xyzw":
         drive = emu.drives[axis]
         assert drive.pa13 & 0xF == 1  # pulse train + sign (paper section 3)
-        assert drive.pa05 == getattr(DEFAULT.axes, axis).pulses_per_rev
+        assert drive.pa05 == getattr(load_cell().axes, axis).pulses_per_rev
 
 
 def test_overrides_apply() -> None:
@@ -54,14 +56,14 @@ def test_overrides_apply() -> None:
         "[start]\nx_mm = 10.0\n"
         "[gripper]\nclose_time_ms = 300\n"
     )
-    emu = cell.emulator
+    emu = cell
     assert emu.plc.scan_period_ns == 500_000
     assert emu.io.inputs["x_dog"] == parse_device("X030")
     assert emu.drives["y"].pa10 == 50 and emu.drives["y"].kp_rad_s == 20.0
-    assert emu.drives["x"] == DEFAULT.emulator.drives["x"]
+    assert emu.drives["x"] == DEFAULT.drives["x"]
     assert emu.switches.x.dog_max == 6.0
-    assert emu.switches.x.dog_min == DEFAULT.emulator.switches.x.dog_min
-    assert emu.start.x_mm == 10.0 and emu.start.y_deg == DEFAULT.emulator.start.y_deg
+    assert emu.switches.x.dog_min == DEFAULT.switches.x.dog_min
+    assert emu.start.x_mm == 10.0 and emu.start.y_deg == DEFAULT.start.y_deg
     assert emu.gripper_close_time_ms == 300
 
 
@@ -82,6 +84,7 @@ def test_overrides_apply() -> None:
         ("[switches.x]\ndog_min = 50.0\n", "switches.x", ["dog_min < dog_max"]),
         ("[start]\nx_mm = 5000.0\n", "start.x_mm", ["5000", "hard stops"]),
         ("[gripper]\nclose_time_ms = 1.5\n", "gripper.close_time_ms", ["integer"]),
+        ("[gripper]\nforce_n = 3\n", "gripper.force_n", ["3", "unknown key"]),
     ],
 )
 def test_refusals_name_file_key_value_and_rule(extra: str, key: str, words: list[str]) -> None:
@@ -89,3 +92,14 @@ def test_refusals_name_file_key_value_and_rule(extra: str, key: str, words: list
     assert message.startswith(f"cell-under-test.toml:{key}"), message
     for word in words:
         assert word in message, (word, message)
+
+
+def test_the_loader_passes_the_sections_through_and_the_cell_refuses_them() -> None:
+    """The HMI side loads a description without reading the emulator's sections (it never
+    loads a device model); the same file is refused, naming file and key, when a Cell is built."""
+    from emulator.cell import Cell
+
+    desc = loads_cell(TEXT + "\n[drives.x]\npa10 = -1\n", file="cell-under-test.toml")
+    assert desc.emulator_sections == {"drives": {"x": {"pa10": -1}}}
+    with pytest.raises(ConfigError, match=r"^cell-under-test.toml:drives.x.pa10"):
+        Cell(desc)

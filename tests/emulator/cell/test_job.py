@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import pytest
 
 from emulator.cell import Cell
-from hmi.lockstep import LockstepDriver
+from hmi.client import PlcClient
 from hmi.plan import Job, plan_job
 from tests.helpers.cell import (
     ACCEL_MS,
@@ -26,6 +26,7 @@ from tests.helpers.cell import (
     homed_cell,
     link_freqs,
 )
+from tests.helpers.plc import with_plc
 
 HOMING_OFFSET_PLS = 2.1
 TOOL_TOLERANCE_MM = 0.1
@@ -44,21 +45,29 @@ def drive_job() -> JobRun:
     releasing on arrival as the plan says."""
     cell = homed_cell()
     job = plan_job(cell.desc)
-    drv = LockstepDriver(cell)
     t0 = cell.now_ns
     first = job.boxes[0].point("P").joints.as_tuple()
-    drv.move(first, (50_000, 50_000, 50_000, 50_000))  # from the origin to P
-    t1 = cell.now_ns
-    moves = 0
-    for box in job.boxes:
-        for seg in box.segments:
-            m = seg.move
-            drv.move(m.target_pls, link_freqs(m), expected_s=m.duration_s)
-            moves += 1
-            if seg.action == "grip":
-                drv.grip()
-            elif seg.action == "release":
-                drv.release()
+
+    async def drive(plc: PlcClient) -> tuple[int, int]:
+        st = await plc.move(first, (50_000, 50_000, 50_000, 50_000), timeout_s=60.0)
+        assert st.positions_pls == first  # from the origin to P
+        t1 = cell.now_ns
+        moves = 0
+        for box in job.boxes:
+            for seg in box.segments:
+                m = seg.move
+                st = await plc.move(
+                    m.target_pls, link_freqs(m), timeout_s=60.0, expected_s=m.duration_s
+                )
+                assert st.positions_pls == m.target_pls, (box.number, seg.number)
+                moves += 1
+                if seg.action == "grip":
+                    await plc.grip()
+                elif seg.action == "release":
+                    await plc.release()
+        return moves, t1
+
+    moves, t1 = with_plc(cell, drive)
     assert t1 > t0
     return JobRun(cell, job, moves, (cell.now_ns - t1) / 1e9)
 

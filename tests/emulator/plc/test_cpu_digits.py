@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from emulator.plc.cpu import FX3UCpu
 from emulator.plc.il import parse_program
-from tests.emulator.plc.test_cpu_ports import BfmUnit  # the same 32-BFM in-test unit
+from tests.helpers.bfm import BfmUnit
 
 MS = 1_000_000
 

@@ -6,11 +6,11 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from cellspec.errors import ParameterError
+from cellspec.devices import DeviceRef
 from emulator.plc.cpu import FX3UCpu
-from emulator.plc.devices import DeviceRef
 from emulator.plc.ports import IdleAwarePort, PositioningRequest, PositioningResult
 from emulator.plc.scan import OperationError, PositioningCall
+from tests.helpers.bfm import BfmUnit
 
 MS = 1_000_000
 
@@ -37,23 +37,6 @@ class IdlePort(RecordingPort):
     def execute(self, key: int, request: PositioningRequest, energized: bool) -> PositioningResult:
         self.calls.append((key, request, energized))
         return self.result if energized else PositioningResult()
-
-
-@dataclass
-class BfmUnit:
-    bfm: dict[int, int] = field(default_factory=dict)
-    writes: list[tuple[int, int]] = field(default_factory=list)
-
-    def read_bfm(self, index: int) -> int:
-        if index > 31:
-            raise ParameterError(f"BFM #{index} does not exist")
-        return self.bfm.get(index, 0)
-
-    def write_bfm(self, index: int, value: int) -> None:
-        if index > 31:
-            raise ParameterError(f"BFM #{index} does not exist")
-        self.writes.append((index, value))
-        self.bfm[index] = value
 
 
 def make(text: str, **kw: object) -> FX3UCpu:

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from emulator.plc.devices import DeviceMemory, parse_device
+from cellspec.devices import parse_device
+from emulator.plc.devices import DeviceMemory
 from emulator.plc.ports import PositioningRequest, PositioningResult
 from emulator.plc.positioning.outputs import PulseOutputs
 

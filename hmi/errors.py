@@ -1,0 +1,32 @@
+"""The HMI's errors: everything it cannot carry on from. All are `HmiError`s (the command line
+exits 1 on them), under the project's `PalletizerError`."""
+
+from __future__ import annotations
+
+from cellspec.errors import PalletizerError
+from protocols import contract
+
+
+class HmiError(PalletizerError):
+    """Something the HMI cannot carry on from; the job stops."""
+
+
+class ConnectionLostError(HmiError):
+    """The link to the PLC failed; an in-flight command is not resent."""
+
+
+class ModbusRefusedError(HmiError):
+    """The PLC answered a request with a Modbus exception."""
+
+
+class PlcAlarmError(HmiError):
+    """The PLC reports an alarm (its own or a drive's)."""
+
+    def __init__(self, code: int, while_doing: str) -> None:
+        meanings = ", ".join(contract.describe_alarm(code)) or "unknown"
+        super().__init__(f"PLC alarm while {while_doing}: D30 = 0x{code:04X} ({meanings})")
+        self.code = code
+
+
+class HmiTimeoutError(HmiError):
+    """A command did not finish in time."""
