@@ -3,7 +3,8 @@
     python benchmarks/fingerprint.py            # 2-box job, prints the hash and the figures
     python benchmarks/fingerprint.py --boxes 27 # the whole job (about 10 s)
 
-A refactor that keeps behaviour bit for bit prints the same line before and after.
+A refactor that keeps behaviour bit for bit prints the same line before and after
+(`state_sha256` leaves the program's text out, so a comment edit in the .il keeps it).
 """
 
 from __future__ import annotations
@@ -21,12 +22,19 @@ from emulator.cell import Cell
 def fingerprint(boxes: int) -> dict[str, object]:
     cell = Cell(load_cell())
     worst = run_lockstep_job(cell, boxes).worst_release_error_pls
-    blob = json.dumps(cell.snapshot(), sort_keys=True).encode()
+    snap = cell.snapshot()
+    blob = json.dumps(snap, sort_keys=True).encode()
+    # The snapshot carries the program's text: a comment edit in the .il changes the complete
+    # hash. The state hash leaves the text out, so it shows behaviour alone.
+    program = snap["cpu"]["program"]
+    snap["cpu"]["program"] = {k: v for k, v in program.items() if k not in ("text", "file")}
+    state = json.dumps(snap, sort_keys=True).encode()
     return {
         "boxes": len(cell.placements),
         "sim_s": cell.now_ns / 1e9,
         "worst_release_error_pls": round(worst, 6),
         "snapshot_sha256": hashlib.sha256(blob).hexdigest(),
+        "state_sha256": hashlib.sha256(state).hexdigest(),
     }
 
 

@@ -18,14 +18,14 @@ from cellspec.errors import DeviceError
 BIT_KINDS = ("X", "Y", "M", "S", "TS", "CS")
 WORD_KINDS = ("D", "R", "TN", "CN")
 
-X_COUNT = 256  # X0-X377 octal (HARDWARE.md, M)
+X_COUNT = 256  # X0-X377 octal (docs/hardware.md#fx3u-devices, M)
 Y_COUNT = 256  # Y0-Y377 octal
 M_GENERAL_END = 7680  # M0-M7679
 M_SPECIAL = range(8000, 8512)  # M8000-M8511
 S_COUNT = 4096
 T_COUNT = 512
 C_COUNT = 256
-C32_FIRST = 200  # C200-C255 are 32-bit (HARDWARE.md, M)
+C32_FIRST = 200  # C200-C255 are 32-bit (docs/hardware.md#fx3u-devices, M)
 D_GENERAL_END = 8000  # D0-D7999
 D_SPECIAL = range(8000, 8512)  # D8000-D8511
 R_COUNT = 32768

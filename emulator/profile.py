@@ -12,9 +12,9 @@ once, into integers so that the position since the plan's origin is
 with a, b, c, k integers (fractions.Fraction is used only while building a plan, at segment
 boundaries). A pulse is emitted when the floor steps up, so every interval's count is the
 difference of two floors of the same exact function: whole pulses, fractions carried, none lost
-or doubled over any split of time (ARCHITECTURE.md "Time").
+or doubled over any split of time (docs/cell.md "Determinism").
 
-Kinematics (HARDWARE.md "FX3U built-in positioning", S): the acceleration slope is fixed by
+Kinematics (docs/hardware.md#fx3u-positioning, S): the acceleration slope is fixed by
 (max - bias) / accel time and the deceleration slope by (max - bias) / decel time, whatever
 speed is commanded; a move starts and ends at the bias speed (or at the commanded speed when
 that is lower), and a move too short to reach its speed becomes a triangle.
@@ -202,7 +202,8 @@ class PulseProfile:
     def start_move(self, distance_pls: int, speed_hz: int, ramp: Ramp | None) -> None:
         """Plan a move of exactly `distance_pls` pulses at `speed_hz` (clamped to max speed).
 
-        ramp None: a fixed-frequency move (PLSY: no ramp, HARDWARE.md).
+        ramp None: a fixed-frequency move (PLSY: no ramp,
+        docs/hardware.md#positioning-instructions).
         """
         if distance_pls < 0 or speed_hz <= 0:
             raise StateError(f"move of {distance_pls} pulses at {speed_hz} Hz: not plannable")

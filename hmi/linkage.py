@@ -3,7 +3,8 @@
     t = max_i |Δi_pls| / f_max            (eq. 17; here over x, y, z and the wrist w)
     f_i = |Δi_pls| / t                    (eq. 18)
 
-The FX3U takes whole Hz in 10..100,000 (DDRVA, HARDWARE.md tag R), so each f_i is rounded to
+The FX3U takes whole Hz in 10..100,000 (DDRVA, docs/hardware.md#positioning-instructions tag R), so
+each f_i is rounded to
 the whole Hz (floor or ceiling) whose arrival time |Δi|/f_i is nearer t, then held at ≥ f_min;
 the leading axis runs at exactly f_max. What rounding leaves is reported as the arrival
 spread (latest − earliest arrival of the moving axes). An axis that does not move gets no

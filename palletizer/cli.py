@@ -13,16 +13,19 @@ Project errors (bad config, unreachable point) print one clear line and exit 2.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 
 from cellspec.errors import PalletizerError
 from cellspec.loader import load_cell
+from hmi.plan import job_to_dict, job_to_text, plan_job
+from palletizer import hmi_cmd, serve
 from palletizer.args import boxes, speed_factor
+from palletizer.demo import demo_main
 
 
 def _add_plan(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -43,8 +46,6 @@ def _add_plan(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _run_plan(args: argparse.Namespace) -> int:
-    from hmi.plan import job_to_dict, job_to_text, plan_job
-
     job = plan_job(load_cell(args.config), boxes=args.boxes)
     if args.json:
         json.dump(job_to_dict(job), sys.stdout, indent=1, ensure_ascii=False)
@@ -52,7 +53,7 @@ def _run_plan(args: argparse.Namespace) -> int:
     else:
         sys.stdout.write(job_to_text(job))
     if args.plot is not None:
-        from hmi.plot import plot_job
+        from hmi.plot import plot_job  # matplotlib: loaded only when a plot is asked for
 
         plot_job(job, args.plot)
         print(f"plot written to {args.plot}", file=sys.stderr)
@@ -61,27 +62,27 @@ def _run_plan(args: argparse.Namespace) -> int:
 
 @dataclass(frozen=True, slots=True)
 class _Delegated:
-    """A subcommand whose arguments and body live in another module (imported when used)."""
+    """A subcommand whose arguments and body live in another module of palletizer/."""
 
     name: str
-    module: str  # has add_arguments(parser) and the `run` function
+    module: ModuleType  # has add_arguments(parser) and the `run` function
     run: str
     help: str
     description: str
 
     def add(self, sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         p = sub.add_parser(self.name, help=self.help, description=self.description)
-        importlib.import_module(self.module).add_arguments(p)
+        self.module.add_arguments(p)
         p.set_defaults(func=self)
 
     def __call__(self, args: argparse.Namespace) -> int:
-        result: int = getattr(importlib.import_module(self.module), self.run)(args)
+        result: int = getattr(self.module, self.run)(args)
         return result
 
 
 _EMULATOR = _Delegated(
     "emulator",
-    "palletizer.serve",
+    serve,
     "run_emulator",
     help="run the virtual cell, serving Modbus TCP",
     description="Run the virtual cell (FX3U + FX2N-1PG + 4 MR-J4-A + robot) paced at "
@@ -89,7 +90,7 @@ _EMULATOR = _Delegated(
 )
 _HMI = _Delegated(
     "hmi",
-    "palletizer.hmi_cmd",
+    hmi_cmd,
     "run_operation",
     help="operate a PLC over Modbus TCP: home, teach, move, run a job, status, reset",
     description="The HMI: drives the palletizer program through the register contract "
@@ -114,8 +115,6 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _run_demo(args: argparse.Namespace) -> int:
-    from palletizer.demo import demo_main
-
     config = str(args.config) if args.config is not None else None
     return demo_main(boxes=args.boxes, speed=args.speed, as_json=args.json, config=config)
 

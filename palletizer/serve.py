@@ -22,6 +22,7 @@ from emulator.cell import Cell
 from palletizer.args import speed_factor, whole_number
 from protocols.modbus_server import DEFAULT_HOST, DEFAULT_PORT, DEFAULT_STATION, serve
 from protocols.pacing import CellRuntime, precise_event_loop
+from protocols.state_store import DEFAULT_INTERVAL_MS, StateStore
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -37,6 +38,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"Modbus station number 1-247 (default {DEFAULT_STATION})")  # fmt: skip
     p.add_argument("--speed", type=speed_factor, default=1.0, metavar="FACTOR|max",
                    help="virtual time per wall time (default 1); 'max' runs free")  # fmt: skip
+    p.add_argument("--state-dir", type=Path, default=None, metavar="DIR",
+                   help="keep the PLC's latched devices in DIR/latched.json across restarts "
+                   "(written atomically; read at start)")  # fmt: skip
+    p.add_argument("--state-interval-ms", type=whole_number("--state-interval-ms", low=10,
+                   high=60_000), default=DEFAULT_INTERVAL_MS, metavar="MS",
+                   help=f"save the latched devices at most every MS ms "
+                   f"(default {DEFAULT_INTERVAL_MS}; and at a clean stop)")  # fmt: skip
 
 
 def build_cell(config: Path | None, program: Path | None) -> Cell:
@@ -55,7 +63,9 @@ def build_cell(config: Path | None, program: Path | None) -> Cell:
     return Cell(desc, program=text, program_file=file)
 
 
-async def _serve_until_signal(runtime: CellRuntime, args: argparse.Namespace) -> None:
+async def _serve_until_signal(
+    runtime: CellRuntime, args: argparse.Namespace, cell: Cell, store: StateStore | None
+) -> None:
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -74,21 +84,34 @@ async def _serve_until_signal(runtime: CellRuntime, args: argparse.Namespace) ->
         name="emulator",
     )  # fmt: skip
     waiter = asyncio.create_task(stop.wait(), name="stop-signal")
+    saver = None
+    if store is not None:
+        saver = asyncio.create_task(store.run(cell), name="state-store")
     done, _ = await asyncio.wait({task, waiter}, return_when=asyncio.FIRST_COMPLETED)
     for t in (task, waiter):
         t.cancel()
     with contextlib.suppress(asyncio.CancelledError):
         await task
+    if saver is not None:  # after the server: its last writes are in the final save
+        saver.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await saver
     if task in done and task.exception() is not None:
         raise task.exception()  # type: ignore[misc]
 
 
 def run_emulator(args: argparse.Namespace) -> int:
     cell = build_cell(args.config, args.program)
+    store = None
+    if args.state_dir is not None:
+        store = StateStore(args.state_dir, interval_ms=args.state_interval_ms)
+        if store.restore_into(cell):
+            print(f"palletizer emulator: latched devices restored from {store.path}; "
+                  "homing is required", flush=True)  # fmt: skip
     runtime = CellRuntime(cell, speed=args.speed)
     try:
         with asyncio.Runner(loop_factory=precise_event_loop) as runner:
-            runner.run(_serve_until_signal(runtime, args))
+            runner.run(_serve_until_signal(runtime, args, cell, store))
     except OSError as exc:
         print(f"palletizer emulator: error: cannot listen on {args.host}:{args.port}: {exc}",
               file=sys.stderr)  # fmt: skip

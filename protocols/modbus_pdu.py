@@ -4,8 +4,8 @@ Pure (no I/O), after h11: the server owns the socket and calls `handle_pdu` at E
 Checks follow the state diagrams of the Modbus Application Protocol v1.1b3, in their order:
 function code (01), then quantity, byte count and value (03), then address (02), then
 execution (04). Everything is validated before anything is written, so a refused request
-never leaves a partial write behind. Quantity limits are the FX3U-485ADP-MB's (HARDWARE.md, M),
-declared in `modbus_map.FUNCTIONS`.
+never leaves a partial write behind. Quantity limits are the FX3U-485ADP-MB's
+(docs/hardware.md#fx3u-modbus, M), declared in `modbus_map.FUNCTIONS`.
 """
 
 from __future__ import annotations

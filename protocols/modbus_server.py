@@ -32,9 +32,10 @@ from protocols.pacing import CellRuntime, CountingCore, Scannable, precise_event
 
 log = logging.getLogger(__name__)
 
-DEFAULT_HOST = "127.0.0.1"  # STYLE.md: no open network defaults
+DEFAULT_HOST = "127.0.0.1"  # loopback: no open network default
 DEFAULT_PORT = 5020
-DEFAULT_STATION = 1  # R: FX3U-485ADP-MB station 1-247 (HARDWARE.md, M); 1 as the default
+# R: FX3U-485ADP-MB station 1-247 (docs/hardware.md#fx3u-modbus, M); 1 as the default
+DEFAULT_STATION = 1
 FRAME_TIMEOUT_S = 1.0  # R (ours): time allowed for the rest of a started ADU
 MAX_CONNECTIONS = 64  # R (ours): the issue asks for at least 16 concurrent clients
 MAX_PENDING_PER_CONNECTION = 64  # R (ours): beyond this, stop reading that socket until END

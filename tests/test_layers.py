@@ -1,5 +1,4 @@
-"""The layers, held by a test (ARCHITECTURE.md "Layers"; STYLE.md "The layout shows the
-architecture"):
+"""The layers, held by a test (README "What is inside"):
 
     palletizer  (the command line: the only package that imports all the others)
       ├── hmi        → protocols (its pure declarations only), cellspec

@@ -200,7 +200,8 @@ class Cell:
     def power_off(self) -> None:
         """Cut the cell's power: the PLC loses its general devices and current values (the
         latched ranges stay), the 1PG and the drives lose their state; the machine stays
-        where it is, so homing is required again (HARDWARE.md, ARCHITECTURE.md faults)."""
+        where it is, so homing is required again (docs/hardware.md#fx3u-devices;
+        docs/cell.md, faults)."""
         self.cpu.power_off()
         self.pulse_outputs.power_off()
         self.pg.power_off()
@@ -217,6 +218,18 @@ class Cell:
         for d in self._drive_list:
             d.power_on()
         self.powered = True
+
+    def restore_latched(self, memory: dict[str, Any]) -> None:
+        """Start from device memory saved by an earlier run (`memory.snapshot()`), as the real
+        PLC starts after a power cut: the latched ranges come back (battery), everything else
+        is cleared and re-initialised, the drives and the 1PG start fresh, homing is required.
+        All-or-nothing: a malformed snapshot raises `StateError` and changes nothing."""
+        probe = DeviceMemory(latch=self.memory.latch)
+        probe.restore(memory)  # validates every table before anything is touched
+        self.power_off()
+        self.memory.restore(memory)
+        self.memory.clear_non_latched()
+        self.power_on()
 
     def press_estop(self, pressed: bool = True) -> None:
         """The emergency-stop button (normally closed on X014 and on every drive's EM2)."""

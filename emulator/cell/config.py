@@ -20,9 +20,9 @@ from emulator.mechanics.robot import AxisSwitches, SwitchLayout
 
 AXES = ("x", "y", "z", "w")
 
-DEFAULT_SCAN_PERIOD_US = 1000  # FX3U scan; the paper's cell needs ~1 ms (ARCHITECTURE.md)
+DEFAULT_SCAN_PERIOD_US = 1000  # FX3U scan; the paper's cell needs ~1 ms (docs/cell.md)
 # MR-J4-A PA13 for the paper's wiring: digit 1 = 1 pulse train + sign, digit 2 = 0 positive
-# logic, digit 3 = 1 filter ≤ 1 Mpps (HARDWARE.md MR-J4-A, tag R; docs/drive.md).
+# logic, digit 3 = 1 filter ≤ 1 Mpps (docs/hardware.md#mr-j4-a MR-J4-A, tag R; docs/drive.md).
 DEFAULT_PA13 = 0x0101
 GRIPPER_CLOSE_TIME_MS = 150  # solenoid gripper, close/open time until the sensor changes (R)
 
@@ -67,7 +67,8 @@ def default_drive(axes: Axes, axis: str) -> DriveParams:
 
 def default_switches(axes: Axes) -> SwitchLayout:
     """The robot's default switch layout, with the wrist's DOG a half-travel cam: the 1PG's
-    zero return has no DOG search (HARDWARE.md 1PG, R), so the program needs to know which side
+    zero return has no DOG search (docs/hardware.md#fx2n-1pg 1PG, R), so the program needs to know
+    which side
     of the origin the wrist is on; the DOG tells it (ON = the - side, jog + off it first). The
     cam reaches the hard stop, so no position on the - side reads as the + side."""
     layout = SwitchLayout.default(axes)

@@ -4,7 +4,7 @@ Parts: mrj4a_params (constants, DriveParams, validation), mrj4a_lines (PA13 inpu
 mrj4a_state (state machine and its table, plain-data state, snapshots), mrj4a_motion (loop and
 coast integrals); here the gear, the per-interval step, outputs (RD, INP, ZSP, ALM, OP).
 Their public names are re-exported (`from emulator.drive.mrj4a import DriveParams, MRJ4A`).
-"HW" rows are in /work/shared/design/HARDWARE.md ("MR-J4-A servo amplifier"); docs/drive.md explains
+"HW" rows are in docs/hardware.md#mr-j4-a; docs/drive.md explains
 every modelling choice (tag R = assumed, configurable).
 
 Sign conventions: "forward" is the command's sense (forward pulses, LSP); the shaft turns CCW

@@ -2,7 +2,7 @@
 
 Every value a drive may hold is checked here, on construction and by MRJ4A.set_parameter(), so
 a bad value can never be stored (no AL.37). Rows cited as "HW" are in
-/work/shared/design/HARDWARE.md ("MR-J4-A servo amplifier"); docs/drive.md lists the ranges
+docs/hardware.md#mr-j4-a; docs/drive.md lists the ranges
 (tag R = assumed, configurable).
 """
 

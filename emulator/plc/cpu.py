@@ -182,7 +182,8 @@ class FX3UCpu:
 
     # ---- power ----
     def power_off(self) -> None:
-        """Cut power: latched ranges (HARDWARE.md, S) and T246-T255 survive, the rest clears."""
+        """Cut power: latched ranges (docs/hardware.md#fx3u-devices, S) and T246-T255 survive, the
+        rest clears."""
         if not self._powered:
             return
         with keep_retentive_timers(self.memory):

@@ -4,8 +4,8 @@ Everything a program, the positioning unit or the Modbus face reads or writes li
 as plain arrays, so a snapshot is plain data. Word devices hold unsigned 16-bit values;
 signed and 32-bit views (low word first, FX family manual) are helpers on top.
 
-Ranges follow HARDWARE.md "FX3U devices" (tag M). The latched ranges are the defaults of
-HARDWARE.md (tag S) and are configurable through `LatchRanges`.
+Ranges follow docs/hardware.md#fx3u-devices (tag M). The latched ranges are the defaults of
+docs/hardware.md#fx3u-devices (tag S) and are configurable through `LatchRanges`.
 """
 
 from __future__ import annotations
@@ -32,7 +32,8 @@ from cellspec.errors import DeviceError, StateError
 
 @dataclass(frozen=True, slots=True)
 class LatchRanges:
-    """Battery-backed ranges kept across a power cycle (HARDWARE.md, tag S; configurable).
+    """Battery-backed ranges kept across a power cycle (docs/hardware.md#fx3u-devices, tag S;
+    configurable).
 
     Each entry is a half-open (start, stop) index range. R is latched whole.
     """

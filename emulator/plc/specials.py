@@ -49,8 +49,8 @@ def update_clocks(mem: DeviceMemory, now_ns: int) -> None:
 def clear_at_stop(mem: DeviceMemory, timer_frac_ns: list[int]) -> None:
     """RUN -> STOP. Y outputs always go OFF (choice: the physical outputs of a stopped FX3U are
     OFF; the retained Y image of M8033 is not modelled). Unless M8033 is ON, the general
-    (non-latched) M, S, T, C and D are cleared too (HARDWARE.md: general D cleared at
-    RUN->STOP unless M8033, M); latched ranges, special devices and R stay."""
+    (non-latched) M, S, T, C and D are cleared too (docs/hardware.md#fx3u-devices: general D
+    cleared at RUN->STOP unless M8033, M); latched ranges, special devices and R stay."""
     mem.y[:] = bytes(len(mem.y))
     if mem.m[M_MEMORY_HOLD_STOP]:
         return

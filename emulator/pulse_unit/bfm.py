@@ -1,6 +1,6 @@
 """FX2N-1PG buffer memory as data: BFM numbers, bits, power-on defaults and error codes.
 
-R throughout (HARDWARE.md "FX2N-1PG": no manual page was found; the paper confirms BFM#3 b8).
+R throughout (docs/hardware.md#fx2n-1pg: no manual page was found; the paper confirms BFM#3 b8).
 `emulator.pulse_unit.fx2n_1pg` runs the unit; this file only says where things are in its 32 BFMs,
 so the table can be read (and documented, docs/positioning.md) on its own.
 """
@@ -18,7 +18,7 @@ MAX_SPEED_HZ = FX2N_1PG_FREQ_MAX_HZ
 MIN_SPEED_HZ = FX2N_1PG_FREQ_MIN_HZ
 MAX_ADDRESS_PLS = FX2N_1PG_ADDRESS_LIMIT_PLS  # target/zero-point address range
 
-# BFM numbers (HARDWARE.md "FX2N-1PG"); 32-bit items name their low word.
+# BFM numbers (docs/hardware.md#fx2n-1pg); 32-bit items name their low word.
 BFM_PULSE_RATE = 0
 BFM_FEED_RATE = 1
 BFM_PARAMETERS = 3
@@ -134,5 +134,5 @@ def bfm_ramp(bfm: list[int]) -> Ramp | int:
     time_ms = bfm[BFM_ACCEL_TIME]
     if time_ms > 0x7FFF:
         return error_code(BFM_ACCEL_TIME, ERR_RANGE)
-    # #15 is one time for both ramps: slope (max - bias) / time (HARDWARE.md).
+    # #15 is one time for both ramps: slope (max - bias) / time (docs/hardware.md#fx3u-positioning).
     return Ramp(bias_hz, max_hz, time_ms, time_ms)

@@ -1,6 +1,7 @@
 """FX2N-1PG pulse unit: buffer memory, single-speed positioning, zero return, JOG, STOP.
 
-R throughout (HARDWARE.md: no manual page was found; the paper confirms BFM#3 b8). The CPU
+R throughout (docs/hardware.md#fx2n-1pg: no manual page was found; the paper confirms BFM#3 b8).
+The CPU
 reaches the unit with FROM/TO through `read_bfm` / `write_bfm` (16-bit words, 32-bit values as
 two BFMs, low word first); the cell calls `advance` once per interval with the unit's inputs
 and passes the returned (FP, RP) lines to the drive. Pulse timing is `emulator.profile`'s, the

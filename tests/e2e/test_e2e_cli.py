@@ -48,7 +48,7 @@ def test_emulator_missing_config_exits_2_naming_the_file(tmp_path: Path) -> None
 def test_emulator_bad_program_exits_2_with_file_line_column(tmp_path: Path) -> None:
     program = tmp_path / "bad.il"
     # line 2: "OUT " is four characters, so the bad operand starts in column 5;
-    # Y devices are octal, Y009 does not exist (HARDWARE.md)
+    # Y devices are octal, Y009 does not exist (docs/hardware.md#fx3u-devices)
     program.write_text("LD X000\nOUT Y009\nEND\n", encoding="utf-8")
     done = run("emulator", "--program", str(program), "--port", "0")
     assert done.returncode == 2

@@ -15,7 +15,8 @@ from tests.helpers.e2e import ModbusProbe, hmi, palletizer, read_line, running_e
 CMD_MOVE_M = 11  # M11 (docs/register-map.md)
 ALARM_CODE_D = 30  # D30
 NOT_HOMED_BIT = 1 << 5
-CURRENT_VALUE_D = {"x": 8340, "z": 8350, "y": 8360}  # Y000, Y001, Y002 (HARDWARE.md)
+# Y000, Y001, Y002 (docs/hardware.md#fx3u-positioning)
+CURRENT_VALUE_D = {"x": 8340, "z": 8350, "y": 8360}
 W_CURRENT_D = 116  # D116-D117: the 1PG's current address, copied by the program
 
 

@@ -20,8 +20,8 @@ from tests.helpers.e2e import ModbusProbe, hmi, running_emulator
 CELL = tomllib.loads(resources.files("cellspec").joinpath("data/cell.toml").read_text("utf-8"))
 BOXES = CELL["pallet"]["rows"] * CELL["pallet"]["columns"] * CELL["pallet"]["layers"]
 SCAN_PERIOD_S = 0.001  # FX3U scan, the cell's default (cell.toml sets none)
-# Current-value registers (HARDWARE.md): Y000 = x D8340, Y001 = z D8350, Y002 = y D8360;
-# the paper's order x→Y0, z→Y1, y→Y2.
+# Current-value registers (docs/hardware.md#fx3u-positioning): Y000 = x D8340, Y001 = z D8350, Y002
+# = y D8360; the paper's order x→Y0, z→Y1, y→Y2.
 CURRENT_VALUE_D = {"x": 8340, "z": 8350, "y": 8360}
 BOXES_PLACED_D = 500
 

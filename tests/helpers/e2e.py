@@ -15,7 +15,7 @@ import shutil
 import signal
 import subprocess
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import IO
 
 import pytest
@@ -23,7 +23,7 @@ from pyModbusTCP.client import ModbusClient
 from pyModbusTCP.utils import get_2comp, word_list_to_long
 
 PALLETIZER = shutil.which("palletizer")
-START_TIMEOUT_S = 20.0  # hang guards only (a broken build fails instead of hanging)
+START_TIMEOUT_S = 60.0  # hang guards only (a broken build fails instead of hanging)
 STOP_TIMEOUT_S = 10.0
 BANNER = re.compile(r"Modbus TCP on (?P<host>[\d.]+):(?P<port>\d+), speed (?P<speed>\S+)")
 
@@ -50,6 +50,7 @@ class Emulator:
     banner: str
     host: str
     port: int
+    preamble: list[str] = field(default_factory=list)
 
     def stop(self, sig: int = signal.SIGINT) -> tuple[int, str, str]:
         """Send `sig` and wait; returns (exit code, rest of stdout, stderr)."""
@@ -59,22 +60,33 @@ class Emulator:
 
 
 @contextlib.contextmanager
-def running_emulator(*, speed: str = "max", port: int = 0) -> Iterator[Emulator]:
+def running_emulator(
+    *extra: str, speed: str = "max", port: int = 0, kill_at_exit: bool = False
+) -> Iterator[Emulator]:
+    """`palletizer emulator --port P --speed S EXTRA...`, up to its banner line (lines before
+    it, such as a state restore's, are kept in `Emulator.preamble`)."""
     proc = subprocess.Popen(
-        [palletizer(), "emulator", "--port", str(port), "--speed", speed],
+        [palletizer(), "emulator", "--port", str(port), "--speed", speed, *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     try:
+        preamble: list[str] = []
         line = read_line(proc.stdout, START_TIMEOUT_S)
+        while line and BANNER.search(line) is None and len(preamble) < 5:
+            preamble.append(line)
+            line = read_line(proc.stdout, START_TIMEOUT_S)
         m = BANNER.search(line)
         if m is None:
             proc.kill()
             _, err = proc.communicate(timeout=STOP_TIMEOUT_S)
             pytest.fail(f"emulator did not start: stdout {line!r}, stderr {err!r}")
-        yield Emulator(proc, line, m["host"], int(m["port"]))
+        yield Emulator(proc, line, m["host"], int(m["port"]), preamble)
     finally:
+        if proc.poll() is None and kill_at_exit:
+            proc.kill()
+            proc.communicate()
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
             try:

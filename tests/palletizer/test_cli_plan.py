@@ -85,6 +85,7 @@ def test_plan_boxes_beyond_the_pattern(capsys: pytest.CaptureFixture[str]) -> No
 
 
 @pytest.mark.skipif(shutil.which("palletizer") is None, reason="console script not installed")
+@pytest.mark.e2e
 def test_installed_console_script(tmp_path: Path) -> None:
     exe = shutil.which("palletizer")
     assert exe is not None

@@ -8,6 +8,8 @@ import subprocess
 
 import pytest
 
+pytestmark = pytest.mark.e2e  # subprocesses on loopback (tests/conftest.py)
+
 PALLETIZER = shutil.which("palletizer")
 SUMMARY_FIELDS = {
     "boxes_planned", "boxes_placed", "boxes_put_down", "homing_s", "job_s", "cycle_s_per_box",

@@ -1,7 +1,7 @@
 ; palletizer.il: the palletizing cell's PLC program, FX3U instruction list.
 ;
-; Implements the register contract of docs/register-map.md (declared in emulator/contract.py).
-; Axis wiring, as the paper's Fig. 6 and SUMMARY.md: x -> Y000 pulses / Y010 sign,
+; Implements the register contract of docs/register-map.md (declared in protocols/contract.py).
+; Axis wiring, as the paper's Fig. 6 (docs/cell.md): x -> Y000 pulses / Y010 sign,
 ; z -> Y001 / Y011, y -> Y002 / Y012, w -> FX2N-1PG unit 0 (FP pulses, RP direction).
 ; The paper's own instruction forms: DPLSY D0 D10 Y000 (run to the x rear limit first),
 ; DSZR X000 X001 Y000 M200 (zero return with DOG search), DDRVA D100 D200 Y000 M100 (absolute

@@ -4,7 +4,7 @@ tables are the scan function's locals: x, y, m, s, ts, cs, d, r, tn, cn16, c32; 
 KnM packing tables of runtime.py).
 
 Word devices hold unsigned 16-bit values; signed reads are `(w ^ 0x8000) - 0x8000`, 32-bit
-pairs are low word first (HARDWARE.md, M).
+pairs are low word first (docs/hardware.md#fx3u-devices, M).
 """
 
 from __future__ import annotations

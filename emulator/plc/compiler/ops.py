@@ -40,8 +40,8 @@ M_C32_DOWN_BASE = 8000  # M8200+n-200 selects down-counting for C200+n (so M8000
 
 
 def timer_resolution_ns(index: int) -> int:
-    """HARDWARE.md timer table (S): T0-T199 100 ms, T200-T245 10 ms, T246-T249 1 ms
-    retentive, T250-T255 100 ms retentive, T256-T511 1 ms."""
+    """docs/hardware.md#fx3u-devices timer table (S): T0-T199 100 ms, T200-T245 10 ms, T246-T249 1
+    ms retentive, T250-T255 100 ms retentive, T256-T511 1 ms."""
     if index < 200:
         return 100 * MS_NS
     if index < 246:

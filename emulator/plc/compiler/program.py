@@ -11,7 +11,7 @@ scan. Contact chains short-circuit, consecutive outputs share one `if a:`, and a
 positioning instruction skips its port call by the IdleAwarePort rule (compiler_expr.Emitter,
 docs/il.md "How a program runs"); none of these changes a result. Word devices hold unsigned
 16-bit values; signed reads are `(w ^ 0x8000) - 0x8000` and 32-bit pairs are low word first
-(HARDWARE.md, M).
+(docs/hardware.md#fx3u-devices, M).
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """The FX3U built-in positioning's special devices, defaults and operand ranges, as data.
 
-One table for everything that names a D8340-D8369 / M8338-M8369 device (HARDWARE.md "FX3U
-built-in positioning"): `emulator.plc.positioning.outputs`, the DSZR and PLSV sequences and
+One table for everything that names a D8340-D8369 / M8338-M8369 device
+(docs/hardware.md#fx3u-positioning):
+`emulator.plc.positioning.outputs`, the DSZR and PLSV sequences and
 the CPU's power-on code all read it from here, so a default or an offset is written once.
 
 Y000's block is D8340-D8349 / M8340-M8349; Y001 is +10, Y002 +20.
@@ -16,11 +17,11 @@ from emulator.plc.devices import DeviceMemory
 from emulator.profile import Ramp
 
 CHANNELS = 3  # Y000, Y001, Y002 (Y003 needs an adapter: not modelled)
-D_BASE = 8340  # Y000's block; Y001 is +10, Y002 +20 (HARDWARE.md)
+D_BASE = 8340  # Y000's block; Y001 is +10, Y002 +20 (docs/hardware.md#fx3u-positioning)
 M_BASE = 8340
 CHANNEL_STRIDE = 10
 
-# Offsets in a channel's D block (HARDWARE.md table).
+# Offsets in a channel's D block (docs/hardware.md#fx3u-positioning table).
 D_CURRENT = 0  # D8340 (L), D8341 (H): current value, pulses, 32-bit signed
 D_BIAS = 2  # D8342: bias speed, Hz
 D_MAX = 3  # D8343 (L), D8344 (H): maximum speed, Hz
@@ -29,7 +30,7 @@ D_ZERO_RETURN = 6  # D8346 (L), D8347 (H): zero-return speed (DSZR), Hz
 D_ACCEL = 8  # D8348: acceleration time, ms
 D_DECEL = 9  # D8349: deceleration time, ms
 
-# Offsets in a channel's M block (HARDWARE.md table).
+# Offsets in a channel's M block (docs/hardware.md#fx3u-positioning table).
 M_BUSY = 0  # M8340: pulse output monitor, ON while the channel is in use (R)
 M_CLEAR_ENABLE = 1  # M8341: clear-signal output enable (S): DSZR pulses CLEAR_Y_BASE + channel
 # The clear signal (DSZR's CR output to the drive): Y004 for Y000, Y005 for Y001, Y006 for
@@ -48,7 +49,7 @@ M_STOP = 9  # M8349: pulse output stop command, immediate stop (R)
 # power-on state): PLSV changes speed at once; ON at PLSV's start: it ramps with D8342-D8349.
 M_PLSV_RAMP = 8338
 
-# Power-on defaults (HARDWARE.md; tags as listed there).
+# Power-on defaults (docs/hardware.md#fx3u-positioning; tags as listed there).
 DEFAULT_BIAS_HZ = 0  # S (number R)
 DEFAULT_MAX_HZ = 100_000  # S (default R)
 DEFAULT_CREEP_HZ = 1_000  # R
@@ -57,7 +58,8 @@ DEFAULT_ACCEL_MS = 100  # S
 DEFAULT_DECEL_MS = 100  # R
 
 # The same defaults as one table: offset in a channel's D block -> value. D_MAX and
-# D_ZERO_RETURN are 32-bit (low word at the offset, high word at offset + 1, HARDWARE.md M);
+# D_ZERO_RETURN are 32-bit (low word at the offset, high word at offset + 1,
+# docs/hardware.md#fx3u-positioning M);
 # the others are 16-bit. POSITIONING_DEFAULT_WORDS spells it out word by word.
 POSITIONING_DEFAULTS: dict[int, int] = {
     D_BIAS: DEFAULT_BIAS_HZ,

@@ -1,4 +1,5 @@
-"""FX3U built-in positioning on Y000-Y002: PLSY, DRVI, DRVA, DSZR and PLSV (HARDWARE.md).
+"""FX3U built-in positioning on Y000-Y002: PLSY, DRVI, DRVA, DSZR and PLSV
+(docs/hardware.md#positioning-instructions).
 
 The CPU calls `PulseOutputs.execute` for every positioning instruction every scan; after END
 the cell calls `advance`, which emits the pulses of the next interval. Pulse timing comes from
@@ -8,7 +9,7 @@ steering in `emulator.plc.positioning.variable_speed`).
 
 Special devices are read and written in `DeviceMemory` directly, Y000 at D8340/M8340, Y001
 +10, Y002 +20 (the `D_*` / `M_*` offsets and the defaults are in
-`emulator.plc.positioning.devices`, HARDWARE.md "FX3U built-in positioning"). The channel
+`emulator.plc.positioning.devices`, docs/hardware.md#fx3u-positioning). The channel
 state (`Channel`, `Job`, `Outcome`, `KeyState`) is in `emulator.plc.positioning.state`.
 Flags set by the program (limits, stop command, logic reverse) are sampled at the start of
 each `advance`, i.e. once per scan after END, which is when the real CPU's END processing
@@ -345,7 +346,8 @@ class PulseOutputs:
         phase = ch.zero_return.phase
         if phase is Phase.DONE:
             ch.outcome = _COMPLETE
-            self._set_current_value(n, 0)  # current value cleared (HARDWARE.md DSZR)
+            # current value cleared (docs/hardware.md#positioning-instructions DSZR)
+            self._set_current_value(n, 0)
             if self._memory.m[mb + M_CLEAR_ENABLE]:  # M8341: the clear signal clears the droop
                 self._clear.start(n)
         elif phase is Phase.FAILED:

@@ -1,7 +1,7 @@
 """PLSV / DPLSV (FNC157) variable-speed pulse output: steering one channel toward a signed speed.
 
-HARDWARE.md lists PLSV as "variable-speed output (R)"; the rules here are this project's
-choices (docs/positioning.md "PLSV / DPLSV"):
+docs/hardware.md#positioning-instructions lists PLSV as "variable-speed output (R)"; the rules here
+are this project choices (docs/positioning.md "PLSV / DPLSV"):
 - the speed operand is re-read every scan while the drive contact is ON; its sign is the
   direction (positive = current value up), |speed| 0..100,000 Hz, 0 = stop and stay active;
 - with M8338 OFF at the start (the default) there is no ramp: a new speed holds from the next

@@ -1,6 +1,6 @@
 """DSZR (FNC150) zero return with DOG search: the sequence of speeds and reversals.
 
-HARDWARE.md "Positioning instructions" and the paper's section 3 (origin return):
+docs/hardware.md#positioning-instructions and the paper's section 3 (origin return):
   (A) in front of the DOG: zero-return speed toward the origin, DOG rising edge, decelerate to
       creep, first zero-signal rising edge once at creep, stop, current value cleared;
   (B) DOG already ON at start: creep toward the origin until the zero signal;

@@ -37,7 +37,7 @@ def test_the_sections_are_optional_and_default_to_the_papers_wiring() -> None:
     assert emu.plc.scan_period_ns == 1_000_000
     assert emu.io.outputs["x_pulse"] == parse_device("Y000")
     assert emu.io.outputs["x_sign"] == parse_device("Y010")
-    assert emu.io.outputs["z_pulse"] == parse_device("Y001")  # SUMMARY.md: x Y0, z Y1, y Y2
+    assert emu.io.outputs["z_pulse"] == parse_device("Y001")  # the paper's Fig. 6: x Y0, z Y1, y Y2
     assert emu.io.outputs["y_pulse"] == parse_device("Y002")
     assert emu.io.inputs["x_dog"] == parse_device("X000")  # DSZR X000 X001 Y000 M200
     assert emu.io.inputs["x_zero"] == parse_device("X001")

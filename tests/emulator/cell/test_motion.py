@@ -2,7 +2,8 @@
 and the linkage (eqs. 17-18) of four axes arriving together.
 
 Expected values: the target itself (absolute positioning: the current value must equal it
-exactly), PA10 = 100 (INP), the trapezoid of HARDWARE.md (slope = max / D8348; the program sets
+exactly), PA10 = 100 (INP), the trapezoid of docs/hardware.md#fx3u-positioning (slope = max /
+D8348; the program sets
 max := the commanded speed, so every axis ramps up in D8348 = 100 ms and a move of N pulses at
 f takes N/f + 100 ms), and the linkage frequencies from hmi.linkage.link.
 """

@@ -1,7 +1,8 @@
 """The cell's state: latched memory across a power cycle, determinism across step chunking,
 snapshot/restore, and the gripper's timing.
 
-Expected values: the FX3U's latched ranges (HARDWARE.md: D200-D511 latched by default, D0-D199
+Expected values: the FX3U's latched ranges (docs/hardware.md#fx3u-devices: D200-D511 latched by
+default, D0-D199
 general, M0-M499 general), the register contract's alarm bits, and the gripper close time
 (150 ms, R). Determinism: the same inputs give bit-identical state, whatever the chunking.
 """

@@ -1,7 +1,7 @@
 """MR-J4-A model: gear, loop, outputs, alarms, stroke ends, EM2, reset, state machine.
 
 Expected values are derived by hand in the comments (first-order loop: droop = v/Kp at steady
-speed, droop(t) = droop0·e^(−Kp·t) after the command stops; HARDWARE.md MR-J4-A rows).
+speed, droop(t) = droop0·e^(−Kp·t) after the command stops; docs/hardware.md#mr-j4-a MR-J4-A rows).
 """
 
 from __future__ import annotations

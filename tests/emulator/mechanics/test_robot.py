@@ -113,7 +113,8 @@ def test_wrist_following_the_waist_keeps_the_heading() -> None:
 
 
 def test_default_switch_placement_suits_a_dszr_from_the_far_side() -> None:
-    # FX3U DSZR defaults (HARDWARE.md): 50 kHz return, 1 kHz creep, 100 kHz per 100 ms.
+    # FX3U DSZR defaults (docs/hardware.md#positioning-instructions): 50 kHz return, 1 kHz creep,
+    # 100 kHz per 100 ms.
     # Slowing 50 → 1 kHz takes 49 ms over (50,000 + 1,000)/2 × 0.049 = 1,249.5 pulses; at
     # 50 kHz the motor lags the command by droop = v/Kp = 5 rev/s / 37 = 0.1351 rev.
     lay = SwitchLayout.default(AXES)

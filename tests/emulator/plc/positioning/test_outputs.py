@@ -1,7 +1,7 @@
 """FX3U Y000-Y002 positioning through the CPU's contract (execute each scan, advance after END).
 
-Defaults (HARDWARE.md): bias 0, max 100 kHz, accel = decel = 100 ms, so the slope is
-1e6 Hz/s and a ramp 0 -> f takes f/1e6 s and covers f^2/2e6 pulses.
+Defaults (docs/hardware.md#fx3u-positioning): bias 0, max 100 kHz, accel = decel = 100 ms, so the
+slope is 1e6 Hz/s and a ramp 0 -> f takes f/1e6 s and covers f^2/2e6 pulses.
 """
 
 from __future__ import annotations

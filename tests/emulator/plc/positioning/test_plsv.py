@@ -258,7 +258,7 @@ def test_snapshot_restore_mid_speed_change() -> None:
 
 
 def test_power_on_defaults_table() -> None:
-    # HARDWARE.md "FX3U built-in positioning": bias 0, max 100000, creep 1000, zero-return
+    # docs/hardware.md#fx3u-positioning: bias 0, max 100000, creep 1000, zero-return
     # 50000, accel 100 ms, decel 100 ms; offsets from D8340.
     assert POSITIONING_DEFAULTS == {2: 0, 3: 100_000, 5: 1000, 6: 50_000, 8: 100, 9: 100}
     p = Program()

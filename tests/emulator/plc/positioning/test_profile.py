@@ -1,7 +1,7 @@
 """The trapezoid engine against hand-computed kinematics.
 
-Slope convention (HARDWARE.md): (max - bias) / accel time. With max 100 kHz, bias 0 and
-100 ms, the slope is 1e6 Hz/s, so from rest x(t) = 0.5 * 1e6 * t^2 pulses (t in s), i.e.
+Slope convention (docs/hardware.md#fx3u-positioning): (max - bias) / accel time. With max 100 kHz,
+bias 0 and 100 ms, the slope is 1e6 Hz/s, so from rest x(t) = 0.5 * 1e6 * t^2 pulses (t in s), i.e.
 x(t_ns) = t_ns^2 / 2e12.
 """
 
