@@ -1,8 +1,10 @@
 """MR-J4-A servo amplifier in position control: the MRJ4A device, wiring its parts together.
 
-Parts: mrj4a_params (constants, DriveParams, validation), mrj4a_lines (PA13 input decoding),
-mrj4a_state (state machine and its table, plain-data state, snapshots), mrj4a_motion (loop and
-coast integrals); here the gear, the per-interval step, outputs (RD, INP, ZSP, ALM, OP).
+Parts: params (constants, DriveParams, validation), lines (PA13 input decoding), state (state
+machine and its table, plain-data state, snapshots), motion (loop and coast integrals); here
+the gear, the per-interval step, outputs (RD, INP, ZSP, ALM, OP). Each rule of the model lives
+once, in its part: advance() calls them and restates none (tests/emulator/drive/
+test_recording.py holds the behaviour against a frozen recording).
 Their public names are re-exported (`from emulator.drive.mrj4a import DriveParams, MRJ4A`).
 "HW" rows are in /work/shared/design/HARDWARE.md ("MR-J4-A servo amplifier"); docs/drive.md explains
 every modelling choice (tag R = assumed, configurable).
@@ -20,13 +22,7 @@ from math import floor
 from typing import Any
 
 from cellspec.errors import DeviceError, ParameterError, StateError
-from emulator.drive.lines import (
-    FILTER_LIMIT_PPS,
-    PA13_FORM_SIGN,
-    decode_lines,
-    pa13_filter_pps,
-    pa13_form,
-)
+from emulator.drive.lines import FILTER_LIMIT_PPS, decode_lines, line_decoder, pa13_filter_pps
 from emulator.drive.motion import coast, follow, z_window_hit
 from emulator.drive.params import (
     AL_COMMAND_FREQUENCY,
@@ -83,7 +79,6 @@ __all__ = [
 _SERVO_ON = DriveState.SERVO_ON
 _OFF = DriveState.OFF
 _REST_SNAP_ENC = 1e-3  # droop this small at zero command speed is settled (numerical only)
-_N = ENCODER_PULSES_PER_REV
 
 
 class MRJ4A(DriveStateMachine):
@@ -107,26 +102,22 @@ class MRJ4A(DriveStateMachine):
         self._gear_step = self._dir * self._cmx  # cmd_num per command pulse (exact, int)
         self._wmax = p.max_speed_rpm * ENCODER_PULSES_PER_REV / 60.0  # enc/s
         self._kp = p.kp_rad_s
-        self._elim = self._wmax / p.kp_rad_s  # droop at which the loop saturates, as follow()
         self._decel = self._wmax / (p.pc51 / 1000.0) if p.pc51 else math.inf
         self._limit_pps = min(pa13_filter_pps(p.pa13), p.max_input_pps)
-        self._sign_form = pa13_form(p.pa13) == PA13_FORM_SIGN
-        self._negative = bool(p.pa13 & 0xF0)  # PA13 digit 2: negative logic
+        self._decode = line_decoder(p.pa13)
         self._alarm_enc = p.pc24 * ENCODER_PULSES_PER_REV
         self._inp_limit = p.pa10 * self._cmx  # INP: |droop| × CDV ≤ PA10 × CMX
         self._dt_ns: int | None = None  # no interval cached: the next advance() computes it
-        self._t = self._decay = 0.0
+        self._t = 0.0
         self._limit_dt = 0
         self._written()
 
     def _set_interval(self, dt_ns: int) -> None:
         """Check dt_ns and cache what depends only on it and the parameters: the interval in
-        s, the loop's decay e^(−Kp·t) as follow() computes it, the AL.35 bound."""
+        s and the AL.35 bound."""
         if dt_ns <= 0:
             raise DeviceError(f"{self._tag()}advance: dt_ns={dt_ns} must be > 0")
-        t = dt_ns * 1e-9
-        self._t = t
-        self._decay = math.exp(-self._kp * t)
+        self._t = dt_ns * 1e-9
         self._limit_dt = self._limit_pps * dt_ns
         self._dt_ns = dt_ns
 
@@ -160,19 +151,19 @@ class MRJ4A(DriveStateMachine):
     def advance(self, dt_ns: int, pp: LineSignal, np: LineSignal) -> None:
         """Integrate one interval of dt_ns with what PP and NP carried over it.
 
-        Shaped for speed (4 drives × 1000 scans per simulated second): the interval's
-        constants are cached (_set_interval); pulse + sign decoding (the cell's PA13), the
-        position loop with follow()'s unsaturated branch and the Z-phase test are inlined, the
-        rare cases (other PA13 forms, an open stroke end, servo off) are methods. Each inlined
-        expression is the one decode_lines(), follow() and z_window_hit() evaluate, in the
-        same order, so the result is bit-identical to calling them. It leaves the outputs in
-        _out, the very tuple in _rest too when servo-locked at rest (see _written)."""
+        The rules are the reference functions, called as they are: the PA13 line decoder
+        (line_decoder, AL.35's count too), follow (the position loop), z_window_hit (OP),
+        coast (servo off). What is shaped for speed (4 drives × 1000 scans per simulated
+        second) only skips work whose result is known: the interval's constants and the
+        decoder are cached (_derive, _set_interval), an interval in which nothing arrived
+        takes no count, and a drive servo-locked at rest with nothing written since returns
+        at once. It leaves the outputs in _out, the very tuple
+        in _rest too when servo-locked at rest (see _written)."""
         if dt_ns != self._dt_ns:  # a new interval length (the cached one is always valid)
             self._set_interval(dt_ns)
         s = self._s
         s.last_dt_ns = dt_ns
-        pulses = pp.pulses
-        if not (pulses or np.pulses) and pp.level == s.pp_level and np.level == s.np_level:
+        if not (pp.pulses or np.pulses) and pp.level == s.pp_level and np.level == s.np_level:
             # Nothing arrived: no count in any form, no AL.35.
             if self._out is self._rest:
                 return  # still servo-locked at rest, and nothing written since: no change
@@ -185,38 +176,18 @@ class MRJ4A(DriveStateMachine):
                 and p0 == s.cmd_base_enc + s.cmd_num // self._cdv
             ):  # servo-locked at rest: only OP can be on (sitting on a Z-phase)
                 s.last_net_pls = 0
-                s.op = p0 % ENCODER_PULSES_PER_REV < Z_PHASE_WIDTH_ENC
+                s.op = z_window_hit(p0, p0)
                 self._rest = self.outputs()  # kept (_out is _rest) until something is written
                 return
             net = 0
         else:
             self._out = None
-            if self._sign_form:  # PA13 pulse + sign: decode_lines() inlined
-                count = pulses
-                if pp.level != s.pp_level:  # a rest-level change: an edge, in its logic
-                    s.pp_level = pp.level
-                    if pp.level != self._negative:
-                        count += 1
-                net = count if np.level != self._negative else -count  # NP ON = fwd (R)
-                s.np_level = np.level
-                # AL.35: the line's frequency beyond the PA13 filter or the input's limit (HW)
-                if pulses * 1_000_000_000 > self._limit_dt:
-                    s.over_frequency = True
-                    if s.state is _SERVO_ON:
-                        self._raise_alarm(AL_COMMAND_FREQUENCY)
-                else:
-                    s.over_frequency = False
-            else:
-                net = self._decode_other(pp, np)
+            net = self._command_count(pp, np)
             p0 = s.position_f
         if s.state is not _SERVO_ON:
             self._coast(p0)
             return
         # Servo on: accept the command pulses (exact: the gear's remainder stays in cmd_num).
-        i = self._in
-        stroke_end = not (i.lsp and i.lsn)
-        if stroke_end:
-            net = self._stroke_end_net(net)
         s.last_net_pls = net
         c0 = c1 = s.cmd_base_enc + s.cmd_num // self._cdv
         if net:
@@ -224,41 +195,28 @@ class MRJ4A(DriveStateMachine):
             s.cmd_num += net * self._gear_step
             c1 = s.cmd_base_enc + s.cmd_num // self._cdv
         e0 = c0 - p0
-        if stroke_end:
+        i = self._in
+        if not (i.lsp and i.lsn):  # a stroke end open: a droop toward it is dropped
             c0, c1, e0 = self._stroke_end_droop(c0, c1, e0, p0)
-        # The position loop moves the shaft; turn: the time in the interval where the shaft
-        # reversed, else -1.
+        # The position loop moves the shaft; OP: a Z-phase window touched by the span swept,
+        # [p0, p1] and the point where the shaft reversed (droop 0 there), if it did.
         if s.blocked or (e0 == 0.0 and c1 == c0):
             p1 = p0  # locked, or at rest: nothing to integrate
-            speed, turn = 0.0, -1.0
+            speed = 0.0
+            lo = hi = p0
         else:
             v = (c1 - c0) / self._t
-            ess = v / self._kp
-            if abs(e0) <= self._elim and e0 * ess >= 0 and abs(ess) <= self._elim:
-                e1 = ess + (e0 - ess) * self._decay  # follow(): unsaturated, no reversal
-                speed = self._kp * e1
-                turn = -1.0
-            else:
-                e1, speed, turn = follow(e0, v, self._t, self._kp, self._wmax)
+            e1, speed, turn = follow(e0, v, self._t, self._kp, self._wmax)
             p1 = c1 - e1
             if c1 == c0 and (abs(e1) < _REST_SNAP_ENC or p1 == p0):
                 p1, speed = float(c1), 0.0  # settled (float resolution): rest exactly
+            lo, hi = (p0, p1) if p0 <= p1 else (p1, p0)
+            if turn >= 0.0:
+                turn_pos = c0 + v * turn
+                lo, hi = min(lo, turn_pos), max(hi, turn_pos)
         s.speed_enc_s = speed
         s.position_f = p1
-        # OP: a Z-phase window touched by the span swept, [p0, p1] and where it reversed
-        # (z_window_hit(lo, hi) inlined).
-        if turn >= 0.0:
-            lo, hi = (p0, p1) if p0 <= p1 else (p1, p0)
-            turn_pos = c0 + v * turn  # droop is 0 where the shaft reverses
-            if turn_pos < lo:
-                lo = turn_pos
-            elif turn_pos > hi:
-                hi = turn_pos
-            s.op = op = floor(hi / _N) * _N + Z_PHASE_WIDTH_ENC > lo
-        elif p0 <= p1:
-            s.op = op = floor(p1 / _N) * _N + Z_PHASE_WIDTH_ENC > p0
-        else:
-            s.op = op = floor(p0 / _N) * _N + Z_PHASE_WIDTH_ENC > p1
+        s.op = op = z_window_hit(lo, hi)
         if abs(c1 - p1) > self._alarm_enc:  # AL.52 error excessive (HW)
             self._raise_alarm(AL_ERROR_EXCESSIVE)  # (which drops _out)
             return
@@ -266,19 +224,20 @@ class MRJ4A(DriveStateMachine):
         inp = abs(c1 - floor(p1 + 0.5)) * self._cdv <= self._inp_limit
         self._out = (op, inp, s.alarm is None, True)
 
-    def _decode_other(self, pp: LineSignal, np: LineSignal) -> int:
-        """advance() for the PA13 forms other than pulse + sign: the net command count, with
-        pulses toward an open stroke end dropped per line; updates levels and AL.35."""
-        s = self._s
-        fwd, rev = decode_lines(self._p.pa13, s.pp_level, s.np_level, pp, np)
+    def _command_count(self, pp: LineSignal, np: LineSignal) -> int:
+        """The net command count of an interval in which something arrived (the PA13 line
+        decoder), pulses toward an open stroke end dropped per line (HW LSP/LSN); updates the
+        rest levels and AL.35 (the line's pulses beyond the PA13 filter or the input's limit,
+        HW)."""
+        s, i = self._s, self._in
+        fwd, rev, pulses = self._decode(s.pp_level, s.np_level, pp, np)
         s.pp_level, s.np_level = pp.level, np.level
-        # AL.35: the line's frequency beyond the PA13 filter or the input's limit (HW).
-        s.over_frequency = max(pp.pulses, np.pulses) * 1_000_000_000 > self._limit_dt
+        s.over_frequency = pulses * 1_000_000_000 > self._limit_dt
         if s.over_frequency and s.state is _SERVO_ON:
             self._raise_alarm(AL_COMMAND_FREQUENCY)
-        if not self._in.lsp:  # stroke end: pulses toward it are ignored (HW LSP/LSN)
+        if not i.lsp:
             fwd = 0
-        if not self._in.lsn:
+        if not i.lsn:
             rev = 0
         return fwd - rev
 

@@ -260,17 +260,10 @@ class DriveStateMachine:
         self._written()
         self._s.blocked = blocked
 
-    def _stroke_end_net(self, net: int) -> int:
-        """advance()'s command count with LSP or LSN open (HW LSP/LSN): pulses toward the
-        open end are ignored."""
-        i = self._in
-        if (net > 0 and not i.lsp) or (net < 0 and not i.lsn):
-            return 0
-        return net
-
     def _stroke_end_droop(self, c0: int, c1: int, e0: float, p0: float) -> tuple[int, int, float]:
-        """advance()'s command step with LSP or LSN open, after the count was taken: a droop
-        toward the open end is dropped (sudden stop). Returns (c0, c1, e0) as they stand."""
+        """advance()'s command step with LSP or LSN open, after the count was taken (pulses
+        toward the open end were not counted): a droop toward the open end is dropped (sudden
+        stop, HW LSP/LSN). Returns (c0, c1, e0) as they stand."""
         i, d = self._in, self._dir
         if (not i.lsp and d * e0 > 0) or (not i.lsn and d * e0 < 0):
             self._follow_feedback()  # sudden stop at a stroke end: droop dropped

@@ -1,7 +1,7 @@
-"""MR-J4-A speed-shaped paths: advance()'s inlined loop step equals the closed-form functions it
-stands for (follow, z_window_hit in mrj4a_motion), and outputs() with its caches (the tuple
-advance() leaves, the servo-locked-at-rest shortcut) always equals the outputs worked out from
-the drive's state.
+"""MR-J4-A speed-shaped paths: outputs() with its caches (the tuple advance() leaves, the
+servo-locked-at-rest shortcut) always equals the outputs worked out from the drive's state, and
+OP sees a Z-phase crossed inside one interval. (advance() itself calls the reference functions;
+test_recording.py holds its behaviour against a frozen recording.)
 
 Expected values are derived by hand in the comments (pa05 = 10000: 419.4304 encoder pulses per
 command pulse; INP range PA10 = 100 command pulses = 41,943.04 encoder pulses).
@@ -15,59 +15,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from emulator.drive.motion import follow, z_window_hit
 from emulator.drive.mrj4a import MRJ4A, DriveParams, DriveState
 from emulator.signals import LineSignal
 from tests.emulator.drive.test_mrj4a import FWD, MS, REV, N, make, run  # the same set-up
 
-KP = 37.0
 IDLE = LineSignal()
-BASE = 10 * N  # a whole number of revolutions from 0 (the tests also run at −BASE)
-
-
-def loop_step(
-    c0: int, c1: int, p0: float, wmax: float, t: float = 1e-3
-) -> tuple[float, float, bool]:
-    """One servo-on interval as docs/drive.md states it, through the un-inlined functions:
-    (position, speed, OP); the span OP looks at includes the point where the shaft reversed."""
-    e0 = c0 - p0
-    turn_pos = p0
-    if e0 == 0.0 and c1 == c0:
-        return p0, 0.0, z_window_hit(p0, p0)
-    v = (c1 - c0) / t
-    e1, speed, turn = follow(e0, v, t, KP, wmax)
-    p1 = c1 - e1
-    if c1 == c0 and (abs(e1) < 1e-3 or p1 == p0):  # settled: rest exactly
-        p1, speed = float(c1), 0.0
-    if turn >= 0.0:
-        turn_pos = c0 + v * turn
-    lo, hi = min(p0, p1, turn_pos), max(p0, p1, turn_pos)
-    return p1, speed, z_window_hit(lo, hi)
-
-
-@settings(max_examples=60, deadline=None)
-@given(
-    st.sampled_from([6000.0, 300.0]),  # 300 r/min: the loop saturates (command outruns it)
-    st.lists(st.integers(-200, 200), min_size=1, max_size=40),  # ≤ 200 kpps: no AL.35
-    st.sampled_from([BASE, -BASE]),
-)
-def test_advance_equals_the_closed_form_step(max_rpm: float, pulses: list[int], base: int) -> None:
-    d = MRJ4A(DriveParams(pa13=0x0001, pa05=10000, max_speed_rpm=max_rpm))
-    d.place_shaft(base)
-    d.set_inputs(son=True)
-    wmax = max_rpm * N / 60.0
-    cum, p, c = 0, float(base), base
-    for n in pulses + [0] * 5:  # and a few quiet intervals: settling, reversal
-        d.advance(MS, LineSignal(abs(n), False), FWD if n >= 0 else REV)
-        cum += n
-        c1 = base + cum * N // 10000  # the gear, exactly: floor(cum × 4194304 / 10000)
-        p, speed, op = loop_step(c, c1, p, wmax)
-        c = c1
-        assert d.command_position_enc == c1
-        assert d.position_continuous_enc == p  # bit for bit
-        assert d.monitor().motor_speed_rpm == speed * 60.0 / N
-        assert d.op is op and d.outputs()[0] is op
-        assert d.state is DriveState.SERVO_ON
 
 
 @pytest.mark.parametrize("rev", [10, -10])  # also below 0: the reversal point is a position
