@@ -14,11 +14,12 @@ from emulator.plc.cpu import FX3UCpu
 from emulator.plc.ports import PositioningRequest, PositioningResult
 
 _DONE = PositioningResult(complete=False, abnormal=False, direction=True)
+_NOTHING = PositioningResult()
 
 
 class _NullPort:
     def execute(self, key: int, request: PositioningRequest, energized: bool) -> PositioningResult:
-        return _DONE
+        return _DONE if energized else _NOTHING  # (the port rule: idle calls answer nothing)
 
 
 def mixed_program(groups: int = 10) -> str:

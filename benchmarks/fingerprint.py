@@ -2,8 +2,11 @@
 
     python benchmarks/fingerprint.py            # 2-box job, prints the hash and the figures
     python benchmarks/fingerprint.py --boxes 27 # the whole job (about 10 s)
+    python benchmarks/fingerprint.py --drop cpu.scan_state.positioning_idle
 
-A refactor that keeps behaviour bit for bit prints the same line before and after.
+A refactor that keeps behaviour bit for bit prints the same line before and after. `--drop`
+(repeatable, a dotted path into the snapshot) hashes the snapshot without that entry, to
+compare with a version whose snapshot did not have it yet.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from hmi.lockstep import LockstepDriver
 from hmi.plan import plan_job
 
 
-def fingerprint(boxes: int) -> dict[str, object]:
+def fingerprint(boxes: int, drop: tuple[str, ...] = ()) -> dict[str, object]:
     desc = load_cell()
     job = plan_job(desc, boxes=boxes)
     cell = Cell(desc)
@@ -44,7 +47,14 @@ def fingerprint(boxes: int) -> dict[str, object]:
                 for i, a in enumerate("xyzw"):
                     err = abs(cell.encoder_in_command_pulses(a) - seg.move.target_pls[i])
                     worst = max(worst, err)
-    blob = json.dumps(cell.snapshot(), sort_keys=True).encode()
+    snap = cell.snapshot()
+    for path in drop:
+        *parents, leaf = path.split(".")
+        node = snap
+        for key in parents:
+            node = node[key]
+        del node[leaf]
+    blob = json.dumps(snap, sort_keys=True).encode()
     return {
         "boxes": len(cell.placements),
         "sim_s": cell.now_ns / 1e9,
@@ -56,8 +66,9 @@ def fingerprint(boxes: int) -> dict[str, object]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--boxes", type=int, default=2)
+    ap.add_argument("--drop", action="append", default=[], metavar="PATH")
     args = ap.parse_args()
-    print(json.dumps(fingerprint(args.boxes)))
+    print(json.dumps(fingerprint(args.boxes, tuple(args.drop))))
 
 
 if __name__ == "__main__":

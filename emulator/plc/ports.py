@@ -8,7 +8,7 @@ instruction's operands and hands them to a `PositioningPort` each scan, and send
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Protocol
 
 from emulator.plc.devices import DeviceRef
 
@@ -44,29 +44,19 @@ class PositioningResult:
 
 class PositioningPort(Protocol):
     def execute(self, key: int, request: PositioningRequest, energized: bool) -> PositioningResult:
-        """Called every scan for every positioning instruction in program order. `key` is the
-        instruction's identity in the program (stable across scans); `energized` its drive
-        contact. A rising `energized` starts the instruction (if its channel is free); staying
-        ON keeps it; falling OFF decelerates it to a stop.
+        """Called every scan for every positioning instruction in program order, except as
+        below. `key` is the instruction's identity in the program (stable across scans);
+        `energized` its drive contact. A rising `energized` starts the instruction (if its
+        channel is free); staying ON keeps it; falling OFF decelerates it to a stop.
 
-        A port may also be an `IdleAwarePort` (below): then the CPU skips the call for an
-        instruction whose previous call was not energized and that is not energized now."""
+        The rule every port keeps: a call that is not energized, for a key whose previous call
+        was not energized either, returns `PositioningResult()` (nothing complete, nothing
+        abnormal, direction left) and changes nothing. So the CPU skips such calls: it keeps
+        one bit per instruction in its scan state (`ScanState.positioning_idle`, set after
+        each call, cleared at STOP->RUN, power off and program load, saved and restored with
+        the CPU's snapshot) and writes M8029 = M8329 = 0 itself. A port's state and the CPU's
+        must therefore be restored from the same instant, as `Cell.restore` does."""
         ...
-
-
-@runtime_checkable
-class IdleAwarePort(PositioningPort, Protocol):
-    """A `PositioningPort` that promises: an instruction not energized on its previous call
-    and not energized now gets `PositioningResult()` (nothing complete, nothing abnormal,
-    direction left) and changes nothing, unless `epoch` changed in between. The port changes
-    `epoch` whenever it replaces its state (restore, power off, power-on defaults), and a
-    key's state changes only through `execute` with that key.
-
-    The CPU checks this with isinstance once, when it binds the program, and then skips such
-    idle calls (writing M8029 = M8329 = 0, as the result would); a port without `epoch` is
-    called every scan."""
-
-    epoch: int
 
 
 class SpecialUnit(Protocol):

@@ -15,7 +15,7 @@ from typing import Any
 
 from cellspec.errors import PalletizerError, StateError
 from emulator.plc.devices import DeviceMemory, DeviceRef
-from emulator.plc.ports import IdleAwarePort, PositioningPort, PositioningRequest, SpecialUnit
+from emulator.plc.ports import PositioningPort, PositioningRequest, SpecialUnit
 
 # FX3U operation error code used for every run-time operand problem. 6705 is the FX3U's
 # "operand of an applied instruction outside the usable range" code (programming manual,
@@ -62,18 +62,23 @@ def unpack_bits(table: bytearray, head: int, count: int, value: int) -> None:
 @dataclass(slots=True)
 class ScanState:
     """Scan-to-scan memory that is not device memory: edge memories (one per LDP/LDF/ANDP/...,
-    PLS/PLF, P-suffixed instruction and counter coil), timers' sub-resolution remainders in ns
-    and timers' "coil was ON at the previous execution" flags."""
+    PLS/PLF, P-suffixed instruction and counter coil), timers' sub-resolution remainders in ns,
+    timers' "coil was ON at the previous execution" flags, and one bit per positioning
+    instruction, `positioning_idle`: 1 = its last port call was not energized, so a call that
+    is not energized either is skipped (the `PositioningPort` rule); 0 = the next call goes to
+    the port. Cleared at reset, so the first scan after it asks the port about every one."""
 
     edges: bytearray = field(default_factory=bytearray)
     timer_frac_ns: list[int] = field(default_factory=lambda: [0] * TIMER_COUNT)
     timer_running: bytearray = field(default_factory=lambda: bytearray(TIMER_COUNT))
+    positioning_idle: bytearray = field(default_factory=bytearray)
 
     def reset(self) -> None:
         """STOP->RUN and power-on: edge memories and timer run flags start cleared (so an LDP
         on a device already ON fires in the first scan, as `LDP M8000` does on the FX3U)."""
         self.edges[:] = bytes(len(self.edges))
         self.timer_running[:] = bytes(TIMER_COUNT)
+        self.positioning_idle[:] = bytes(len(self.positioning_idle))
 
     def snapshot(self) -> dict[str, Any]:
         """Plain, JSON-ready data (the byte tables as hex strings)."""
@@ -81,20 +86,32 @@ class ScanState:
             "edges": self.edges.hex(),
             "timer_frac_ns": list(self.timer_frac_ns),
             "timer_running": self.timer_running.hex(),
+            "positioning_idle": self.positioning_idle.hex(),
         }
 
     def restore(self, snap: Mapping[str, Any]) -> None:
-        """Return to a snapshot(); StateError (nothing changed) if it does not fit."""
+        """Return to a snapshot(); StateError (nothing changed) if it does not fit. A snapshot
+        without `positioning_idle` (written before it existed) restores it cleared: the next
+        scan asks the port about every positioning instruction, which is always correct."""
         try:
             edges = bytes.fromhex(snap["edges"])
             running = bytes.fromhex(snap["timer_running"])
             frac = snap["timer_frac_ns"]
-        except (KeyError, TypeError, ValueError) as err:
+            idle_hex = snap.get("positioning_idle")
+            idle = (
+                bytes(len(self.positioning_idle)) if idle_hex is None else bytes.fromhex(idle_hex)
+            )
+        except (KeyError, TypeError, ValueError, AttributeError) as err:
             raise StateError(f"scan state snapshot is malformed ({err!r})") from None
         if len(edges) != len(self.edges):
             raise StateError(
                 f"scan state snapshot: {len(edges)} edge memories, the loaded program has "
                 f"{len(self.edges)}"
+            )
+        if len(idle) != len(self.positioning_idle) or any(b > 1 for b in idle):
+            raise StateError(
+                f"scan state snapshot: positioning_idle must be {len(self.positioning_idle)} "
+                "bits (0 or 1), one per positioning instruction of the loaded program"
             )
         if len(running) != TIMER_COUNT or not (
             isinstance(frac, list)
@@ -105,6 +122,7 @@ class ScanState:
         self.edges[:] = edges
         self.timer_frac_ns[:] = frac
         self.timer_running[:] = running
+        self.positioning_idle[:] = idle
 
 
 class OperationError:
@@ -225,30 +243,16 @@ class UnitTransfer:
                 unit.write_bfm(bfm + k * 2 + 1, v >> 16)
 
 
-class _NeverIdle:
-    """Stands for the port in the compiled idle check when calls may not be skipped (no port,
-    or one that is not an IdleAwarePort): its epoch never equals a call's `idle_epoch`,
-    which stays None for such calls."""
-
-    __slots__ = ("epoch",)
-
-    def __init__(self) -> None:
-        self.epoch = -1
-
-
-NEVER_IDLE = _NeverIdle()
-
-
 class PositioningCall:
     """One positioning instruction: passes each call to the port and writes the results back.
 
-    With `skip_idle` (default: exactly when the port is an `IdleAwarePort`) the call keeps
-    `idle_epoch`: the port's epoch after a call that was not energized, else None. The compiled
-    scan tests it (compiler_ops._emit_positioning): a call that is not energized, after one
-    that was not either and with the port's `epoch` unchanged, is not made; the scan writes the
-    "nothing" result (M8029 = M8329 = 0) itself. That is the port's own answer then (see
-    `IdleAwarePort`), so nothing changes but the time taken: most positioning instructions are
-    idle most scans."""
+    After a call that reached a port it keeps the instruction's bit in the scan state
+    (`ScanState.positioning_idle[slot]`): 1 if the call was not energized. The compiled scan
+    tests that bit (compiler_ops._emit_positioning): a call that is not energized, after one
+    that was not either, is not made, and the scan writes the "nothing" result (M8029 = M8329
+    = 0) itself. That is the port's own answer then (the `PositioningPort` rule), so nothing
+    changes but the time taken: most positioning instructions are idle most scans. Without a
+    port the bit stays 0 and every call comes here."""
 
     __slots__ = (
         "_channel",
@@ -256,14 +260,14 @@ class PositioningCall:
         "_dir_table",
         "_dog",
         "_error",
-        "_idle_port",
+        "_idle",
         "_key",
         "_last",
         "_m",
         "_name",
         "_port",
+        "_slot",
         "_zero",
-        "idle_epoch",
     )
 
     def __init__(
@@ -279,7 +283,8 @@ class PositioningCall:
         dog: DeviceRef | None,
         zero: DeviceRef | None,
         error: OperationError,
-        skip_idle: bool | None = None,
+        idle: bytearray,
+        slot: int,
     ) -> None:
         self._port = port
         self._key = key
@@ -291,18 +296,9 @@ class PositioningCall:
         self._dog = dog
         self._zero = zero
         self._error = error
+        self._idle = idle  # ScanState.positioning_idle (used by reference, never replaced)
+        self._slot = slot
         self._last: PositioningRequest | None = None
-        # the port, when idle calls may be skipped (a typed check, not an attribute probe)
-        self._idle_port: IdleAwarePort | None = None
-        if isinstance(port, IdleAwarePort):
-            if skip_idle is not False:
-                self._idle_port = port
-        elif skip_idle:
-            raise TypeError(f"{name}: skip_idle needs an IdleAwarePort (a port with an epoch)")
-        # the port's epoch after this instruction's last call, if that call was not energized
-        # (None: the next call goes to the port). The compiled scan reads it to skip idle
-        # calls without calling (compiler_ops._emit_positioning), so it is public.
-        self.idle_epoch: int | None = None
 
     def __call__(self, energized: int, frequency_hz: int = 0, pulses: int = 0) -> None:
         port = self._port
@@ -323,6 +319,4 @@ class PositioningCall:
         m[M_ABNORMAL] = 1 if res.abnormal else 0
         if res.direction is not None and self._dir_table is not None:
             self._dir_table[self._dir_index] = 1 if res.direction else 0
-        idle_port = self._idle_port
-        if idle_port is not None:
-            self.idle_epoch = None if energized else idle_port.epoch
+        self._idle[self._slot] = 0 if energized else 1

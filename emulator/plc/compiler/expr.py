@@ -124,6 +124,7 @@ class Emitter:
     def __init__(self) -> None:
         self.lines: list[str] = []
         self.edges = 0
+        self.positioning = 0  # positioning instructions: one ScanState.positioning_idle bit each
         self.helpers: list[tuple[str, dict[str, Any]]] = []
         self.constants: list[Any] = []
         self._comments: list[str] = []  # comments of the instructions not yet emitted
@@ -173,6 +174,11 @@ class Emitter:
     def edge(self) -> int:
         self.edges += 1
         return self.edges - 1
+
+    def positioning_slot(self) -> int:
+        """The next positioning instruction's index into ScanState.positioning_idle."""
+        self.positioning += 1
+        return self.positioning - 1
 
     def helper(self, kind: str, **args: Any) -> str:
         self.helpers.append((kind, args))

@@ -30,6 +30,7 @@ from emulator.plc.scan import (
     M_COMPLETE,
     OperationError,
     PositioningCall,
+    ScanState,
     UnitTransfer,
 )
 
@@ -254,9 +255,11 @@ def _emit_positioning(em: Emitter, inst: Instruction) -> None:
     direction = ops[out + 1] if base != "PLSY" else None
     dog = DeviceRef(ops[0].kind, ops[0].value) if base == "DSZR" else None
     zero = DeviceRef(ops[1].kind, ops[1].value) if base == "DSZR" else None
+    slot = em.positioning_slot()
     name = em.helper(
         "pos",
         key=inst.index,
+        slot=slot,
         name=inst.mnemonic,
         channel=ops[out].value,
         dir_kind=direction.kind if direction is not None else None,
@@ -273,10 +276,10 @@ def _emit_positioning(em: Emitter, inst: Instruction) -> None:
         call = f"{name}(a, {read(ops[0], w)})"
     else:
         call = f"{name}(a)"
-    # PositioningCall's idle skip, inlined: an idle instruction (not energized now nor at its
-    # last call, port epoch unchanged) writes the port's "nothing" result without a call;
-    # `pe` is the port when it is an IdleAwarePort (runtime.NEVER_IDLE otherwise)
-    em.line(f"if a or {name}.idle_epoch != pe.epoch:")
+    # The idle skip (the PositioningPort rule): an instruction not energized now nor at its
+    # last call (its bit in `pi`, ScanState.positioning_idle, set by PositioningCall) writes
+    # the port's "nothing" result without a call
+    em.line(f"if a or not pi[{slot}]:")
     em.line(call, 1)
     em.line("else:")
     em.line(f"m[{M_COMPLETE}] = 0; m[{M_ABNORMAL}] = 0", 1)
@@ -286,6 +289,7 @@ def make_helper(
     kind: str,
     args: dict[str, Any],
     mem: DeviceMemory,
+    state: ScanState,
     positioning: PositioningPort | None,
     units: Mapping[int, SpecialUnit],
 ) -> object:
@@ -315,4 +319,6 @@ def make_helper(
         dog=args["dog"],
         zero=args["zero"],
         error=error,
+        idle=state.positioning_idle,
+        slot=args["slot"],
     )

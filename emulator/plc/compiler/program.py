@@ -8,8 +8,9 @@ The ladder's result register is the local `a`; LD-started blocks live in `b0, b1
 MPS stack in `p0..p10`, all resolved at compile time (il.py has checked the structure), so the
 generated code has no run-time stack and no loops: the program runs top to bottom once per
 scan. Contact chains short-circuit, consecutive outputs share one `if a:`, and an idle
-positioning instruction skips its port call by the IdleAwarePort rule (compiler_expr.Emitter,
-docs/il.md "How a program runs"); none of these changes a result. Word devices hold unsigned
+positioning instruction skips its port call by the PositioningPort rule, with its bit in the
+scan state (compiler_expr.Emitter, docs/il.md "How a program runs"); none of these changes a
+result. Word devices hold unsigned
 16-bit values; signed reads are `(w ^ 0x8000) - 0x8000` and 32-bit pairs are low word first
 (HARDWARE.md, M).
 """
@@ -25,8 +26,8 @@ from emulator.plc.compiler.ops import emit_applied, make_helper
 from emulator.plc.devices import DeviceMemory
 from emulator.plc.il import Program
 from emulator.plc.instructions import Group
-from emulator.plc.ports import IdleAwarePort, PositioningPort, SpecialUnit
-from emulator.plc.scan import BITS_TO_DIGITS, DIGITS_TO_BITS, NEVER_IDLE, ScanState
+from emulator.plc.ports import PositioningPort, SpecialUnit
+from emulator.plc.scan import BITS_TO_DIGITS, DIGITS_TO_BITS, ScanState
 
 ScanFunction = Callable[[int], None]
 
@@ -40,6 +41,7 @@ class CompiledProgram:
     program: Program
     source: str
     edge_count: int
+    positioning_count: int
     helper_specs: tuple[tuple[str, dict[str, Any]], ...]
     constants: tuple[Any, ...]
 
@@ -53,8 +55,11 @@ class CompiledProgram:
         """Make the scan function for this memory/state. `scan(dt_ns)` runs the program once."""
         if len(state.edges) != self.edge_count:
             state.edges[:] = bytes(self.edge_count)
+        if len(state.positioning_idle) != self.positioning_count:
+            state.positioning_idle[:] = bytes(self.positioning_count)
         helpers = [
-            make_helper(kind, args, mem, positioning, units) for kind, args in self.helper_specs
+            make_helper(kind, args, mem, state, positioning, units)
+            for kind, args in self.helper_specs
         ]
         namespace: dict[str, Any] = {}
         code = compile(self.source, f"<compiled {self.program.file}>", "exec")
@@ -69,7 +74,7 @@ class CompiledProgram:
             k=self.constants,
             kb=BITS_TO_DIGITS,
             bk=DIGITS_TO_BITS,
-            pe=positioning if isinstance(positioning, IdleAwarePort) else NEVER_IDLE,
+            pi=state.positioning_idle,
             **tables,
         )
         return fn
@@ -119,8 +124,8 @@ def compile_program(program: Program) -> CompiledProgram:
         elif g is Group.OUTPUT:
             after_out = True
             emit_applied(em, inst)
-    # kb/bk: KnM packing tables (runtime.py); pe: the port for the inlined idle check
-    fixed = ("e", "tf", "tr", "k", "kb", "bk", "pe")
+    # kb/bk: KnM packing tables (scan.py); pi: the positioning instructions' idle bits
+    fixed = ("e", "tf", "tr", "k", "kb", "bk", "pi")
     header = "def _make(*, " + ", ".join((*_TABLES, *fixed, "h")) + "):\n"
     binds = "".join(f"    h{i} = h[{i}]\n" for i in range(len(em.helpers)))
     params = ", ".join(f"{n}={n}" for n in (*_TABLES, *fixed))
@@ -134,4 +139,6 @@ def compile_program(program: Program) -> CompiledProgram:
         + body
         + "\n    return scan\n"
     )
-    return CompiledProgram(program, source, em.edges, tuple(em.helpers), tuple(em.constants))
+    return CompiledProgram(
+        program, source, em.edges, em.positioning, tuple(em.helpers), tuple(em.constants)
+    )

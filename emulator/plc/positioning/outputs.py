@@ -93,12 +93,11 @@ _D_BASES = tuple(d_block(n) + D_CURRENT for n in range(CHANNELS))  # D8340, D835
 class PulseOutputs:
     """The `PositioningPort` of the FX3U: three pulse generators and their special devices.
 
-    An `IdleAwarePort`: an instruction whose drive contact stays OFF gets `NO_RESULT` and changes
-    nothing, so the CPU may skip such calls while `epoch` is unchanged; `epoch` changes
-    whenever the state is replaced (`init_defaults`, `power_off`, `restore`)."""
+    It keeps the port rule: an instruction whose drive contact stays OFF gets `NO_RESULT` and
+    changes nothing (its `KeyState` stays as the previous OFF call left it), so the CPU skips
+    such calls by the bit it keeps in its scan state."""
 
     def __init__(self, memory: DeviceMemory) -> None:
-        self.epoch = 0
         self._memory = memory
         self._m = memory.m  # (DeviceMemory changes its tables in place, never replaces them)
         self._d = memory.d
@@ -110,7 +109,6 @@ class PulseOutputs:
     # ---- power ----
     def init_defaults(self) -> None:
         """Write the power-on defaults of D8340-D8369 and clear the M8340-M8369 flags."""
-        self.epoch += 1
         mem = self._memory
         for reg, word in POSITIONING_DEFAULT_WORDS.items():
             mem.d[reg] = word
@@ -120,7 +118,6 @@ class PulseOutputs:
 
     def power_off(self) -> None:
         """Everything stops; the current values (general special D) are lost."""
-        self.epoch += 1
         self._channels = [Channel() for _ in range(CHANNELS)]
         self._keys.clear()
         self._any_in_use = False
@@ -383,7 +380,6 @@ class PulseOutputs:
             raise StateError(f"positioning snapshot is malformed: {exc!r}") from exc
         if len(channels) != CHANNELS:
             raise StateError(f"positioning snapshot has {len(channels)} channels, not {CHANNELS}")
-        self.epoch += 1
         self._channels = channels
         self._keys = keys
         clear_ns = [int(v) for v in snap.get("clear_ns", [0] * CHANNELS)]

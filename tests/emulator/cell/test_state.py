@@ -119,6 +119,8 @@ def test_snapshot_restore_continues_identically() -> None:
     _start_move(original)
     original.step(700)  # mid-move: ramps, droop, the 1PG busy
     snap = original.snapshot()
+    # the CPU's idle-skip bits travel in the snapshot: some instructions idle, some running
+    assert set(snap["cpu"]["scan_state"]["positioning_idle"][1::2]) == {"0", "1"}
     frozen = copy.deepcopy(snap)
     fresh = Cell()  # the default cell (its own [start]): restore replaces all of it
     fresh.restore(snap)

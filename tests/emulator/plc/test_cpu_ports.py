@@ -6,33 +6,21 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from cellspec.errors import ParameterError
+from cellspec.errors import ParameterError, StateError
 from emulator.plc.cpu import FX3UCpu
 from emulator.plc.devices import DeviceRef
-from emulator.plc.ports import IdleAwarePort, PositioningRequest, PositioningResult
-from emulator.plc.scan import OperationError, PositioningCall
+from emulator.plc.ports import PositioningRequest, PositioningResult
 
 MS = 1_000_000
 
 
 @dataclass
 class RecordingPort:
-    """Records every execute() call; answers with `result`. No `epoch`: not an
-    `IdleAwarePort`, so the CPU calls it every scan, energized or not."""
+    """Records every execute() call; answers `result` to an energized call and, as the port
+    rule asks, PositioningResult() to one that is not."""
 
     result: PositioningResult = field(default_factory=PositioningResult)
     calls: list[tuple[int, PositioningRequest, bool]] = field(default_factory=list)
-
-    def execute(self, key: int, request: PositioningRequest, energized: bool) -> PositioningResult:
-        self.calls.append((key, request, energized))
-        return self.result
-
-
-@dataclass
-class IdlePort(RecordingPort):
-    """An `IdleAwarePort`: answers PositioningResult() to a call that is not energized."""
-
-    epoch: int = 0
 
     def execute(self, key: int, request: PositioningRequest, energized: bool) -> PositioningResult:
         self.calls.append((key, request, energized))
@@ -81,7 +69,7 @@ PROG = (
 )
 
 
-def test_execute_called_every_scan_in_program_order_with_energized() -> None:
+def test_execute_called_in_program_order_and_idle_calls_skipped() -> None:
     port = RecordingPort()
     cpu = make(PROG, positioning=port)
     mem = cpu.memory
@@ -93,25 +81,35 @@ def test_execute_called_every_scan_in_program_order_with_energized() -> None:
     mem.set_s32("D", 30, 70_000)
     mem.set_s32("D", 32, 100_000)
     mem.x[1] = 1  # DSZR drive (X1 is also its zero-signal operand: only a reference)
-    for scan, x0 in enumerate((0, 1, 1, 0)):
+    reqs = {}
+    seen = []
+    for scan, x0 in enumerate((0, 1, 1, 0, 0)):
         mem.x[0] = x0
         port.calls.clear()
         cpu.scan(scan * MS, MS)
-        assert [c[0] for c in port.calls] == [1, 7, 9, 11, 13]
-        assert [c[2] for c in port.calls] == [bool(x0), True, False, False, False]
-    reqs = {key: req for key, req, _ in port.calls}
+        seen.append([(key, energized) for key, _, energized in port.calls])
+        reqs.update({key: req for key, req, _ in port.calls})
+    assert seen == [
+        [(1, False), (7, True), (9, False), (11, False), (13, False)],  # first scan: all asked
+        [(1, True), (7, True)],  # the idle ones (not energized twice in a row) are skipped
+        [(1, True), (7, True)],
+        [(1, False), (7, True)],  # DDRVA's falling edge reaches the port
+        [(7, True)],
+    ]
     assert reqs[1] == PositioningRequest("DDRVA", 0, frequency_hz=50_000, pulses=-225)
     assert reqs[7] == PositioningRequest("DSZR", 2, dog=DeviceRef("X", 0), zero=DeviceRef("X", 1))
     assert reqs[9] == PositioningRequest("DPLSY", 1, frequency_hz=1000, pulses=0)
     assert reqs[11] == PositioningRequest("PLSV", 1, frequency_hz=-500)
     assert reqs[13] == PositioningRequest("DDRVI", 0, frequency_hz=100_000, pulses=70_000)
+    # the bits, one per positioning instruction in program order: 1 = last call not energized
+    assert cpu.snapshot()["scan_state"]["positioning_idle"] == "0100010101"
 
 
 def test_results_written_to_m8029_m8329_and_direction_operand() -> None:
     port = RecordingPort(PositioningResult(complete=True, abnormal=False, direction=True))
     cpu = make(PROG, positioning=port)
     mem = cpu.memory
-    mem.x[0] = 1
+    mem.x[0:5] = b"\x01" * 5  # every instruction energized
     cpu.scan(0, MS)
     assert mem.m[0] == 1 and mem.m[1] == 0  # read right after DDRVA: its M8029
     assert mem.m[100] == 1 and mem.m[200] == 1 and mem.m[5] == 1 and mem.y[8] == 1
@@ -179,56 +177,79 @@ def test_missing_unit_or_refused_bfm_sets_m8067_and_skips() -> None:
     assert mem.d[0] == 42 and mem.m[8067] == 0
 
 
-def test_idle_aware_port_skips_idle_calls_until_its_epoch_changes() -> None:
-    assert isinstance(IdlePort(), IdleAwarePort)
-    assert not isinstance(RecordingPort(), IdleAwarePort)
-    port = IdlePort(PositioningResult(complete=True, abnormal=True))
+def _calls(cpu: FX3UCpu, port: RecordingPort, t_ms: int) -> list[tuple[int, bool]]:
+    port.calls.clear()
+    cpu.scan(t_ms * MS, MS)
+    return [(key, energized) for key, _, energized in port.calls]
+
+
+def test_skipped_idle_calls_still_write_the_nothing_result() -> None:
+    port = RecordingPort(PositioningResult(complete=True, abnormal=True))
     cpu = make(PROG, positioning=port)
     mem = cpu.memory
-    mem.x[1] = 1  # DSZR (index 7) energized throughout; the others start idle
-
-    def scan_keys(t_ms: int) -> list[tuple[int, bool]]:
-        port.calls.clear()
-        cpu.scan(t_ms * MS, MS)
-        return [(key, energized) for key, _, energized in port.calls]
-
-    # the first call of every instruction reaches the port
-    assert scan_keys(0) == [(1, False), (7, True), (9, False), (11, False), (13, False)]
+    mem.x[1] = 1  # DSZR (index 7) energized throughout: M8029 = M8329 = 1 after it
+    _calls(cpu, port, 0)
     mem.m[8029] = mem.m[8329] = 1
-    assert scan_keys(1) == [(7, True)]
+    assert _calls(cpu, port, 1) == [(7, True)]
     # the skipped DDRVA still wrote the "nothing" result before M0/M1 copied it
     assert (mem.m[0], mem.m[1]) == (0, 0)
-    mem.x[0] = 1  # DDRVA energized: called, and its falling edge is called too
-    assert scan_keys(2) == [(1, True), (7, True)]
-    assert (mem.m[0], mem.m[1]) == (1, 1)
-    mem.x[0] = 0
-    assert scan_keys(3) == [(1, False), (7, True)]
-    assert scan_keys(4) == [(7, True)]
-    port.epoch += 1  # the port's state was replaced: every idle instruction is asked again
-    assert scan_keys(5) == [(1, False), (7, True), (9, False), (11, False), (13, False)]
-    assert scan_keys(6) == [(7, True)]
+    assert (mem.m[8029], mem.m[8329]) == (0, 0)  # (and so did the idle ones after DSZR)
 
 
-def test_skip_idle_needs_an_idle_aware_port() -> None:
-    cpu = FX3UCpu()
-    kw: dict[str, object] = {
-        "key": 0,
-        "name": "DDRVI",
-        "channel": 0,
-        "mem": cpu.memory,
-        "dir_table": None,
-        "dir_index": 0,
-        "dog": None,
-        "zero": None,
-        "error": OperationError(cpu.memory, 1),
-    }
-    with pytest.raises(TypeError, match="IdleAwarePort"):
-        PositioningCall(port=RecordingPort(), skip_idle=True, **kw)  # type: ignore[arg-type]
-    plain, forced = RecordingPort(), IdlePort()
-    for call in (
-        PositioningCall(port=plain, **kw),  # type: ignore[arg-type]
-        PositioningCall(port=forced, skip_idle=False, **kw),  # type: ignore[arg-type]
-    ):
-        call(0)
-        call(0)
-    assert len(plain.calls) == 2 and len(forced.calls) == 2  # both called while idle
+@pytest.mark.parametrize("how", ["stop-run", "power", "load"])
+def test_every_instruction_is_asked_again_after_a_reset(how: str) -> None:
+    port = RecordingPort()
+    cpu = make(PROG, positioning=port)
+    cpu.memory.x[1] = 1
+    everyone = [(1, False), (7, True), (9, False), (11, False), (13, False)]
+    assert _calls(cpu, port, 0) == everyone
+    assert _calls(cpu, port, 1) == [(7, True)]
+    if how == "stop-run":
+        cpu.stop()
+        cpu.run()
+    elif how == "power":
+        cpu.power_off()
+        cpu.power_on()
+        cpu.memory.x[1] = 1  # (X is general memory: cleared)
+    else:
+        cpu.load_program(PROG, file="p.il")
+    assert cpu.snapshot()["scan_state"]["positioning_idle"] == "0000000000"
+    assert _calls(cpu, port, 5) == everyone
+    assert _calls(cpu, port, 6) == [(7, True)]
+
+
+def test_restore_continues_with_the_same_port_calls() -> None:
+    # The idle bits are in the snapshot: a fresh CPU restored mid-run makes exactly the calls
+    # the original makes from there on (no extra "first" calls, none missing).
+    port = RecordingPort()
+    cpu = make(PROG, positioning=port)
+
+    def pattern(t: int) -> bytes:
+        return bytes(int((t * (k + 3)) % (k + 5) < 2) for k in range(5))
+
+    for t in range(20):
+        cpu.memory.x[0:5] = pattern(t)
+        _calls(cpu, port, t)
+    snap = cpu.snapshot()
+    other_port = RecordingPort()
+    other = FX3UCpu(positioning=other_port)
+    other.restore(snap)
+    for t in range(20, 60):
+        cpu.memory.x[0:5] = other.memory.x[0:5] = pattern(t)
+        assert _calls(other, other_port, t) == _calls(cpu, port, t)
+    assert other.snapshot() == cpu.snapshot()
+
+
+def test_a_snapshot_without_idle_bits_restores_them_cleared() -> None:
+    port = RecordingPort()
+    cpu = make(PROG, positioning=port)
+    _calls(cpu, port, 0)
+    snap = cpu.snapshot()
+    assert snap["scan_state"]["positioning_idle"] == "0101010101"
+    del snap["scan_state"]["positioning_idle"]  # as written before the bits existed
+    cpu.restore(snap)
+    assert len(_calls(cpu, port, 1)) == 5  # every instruction asked once again
+    for bad in ("01", "0101010102", "zz"):
+        snap["scan_state"]["positioning_idle"] = bad
+        with pytest.raises(StateError, match="scan state snapshot"):
+            cpu.restore(snap)

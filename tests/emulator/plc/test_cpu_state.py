@@ -135,8 +135,8 @@ DDRVA D100 D200 Y000 M100
 
 
 class _Port:
-    """Answers even idle calls with a direction (no `epoch`: not an `IdleAwarePort`, so the
-    CPU calls it every scan and the trace depends on every call)."""
+    """Answers each energized call by how many came before (so the trace depends on every
+    call that reached it), an idle one with nothing, as the port rule asks."""
 
     def __init__(self) -> None:
         self.n = 0
@@ -144,8 +144,10 @@ class _Port:
     def execute(self, key: int, request: object, energized: bool) -> object:
         from emulator.plc.ports import PositioningResult
 
+        if not energized:
+            return PositioningResult()
         self.n += 1
-        return PositioningResult(complete=energized and self.n % 3 == 0, direction=self.n % 2 == 0)
+        return PositioningResult(complete=self.n % 3 == 0, direction=self.n % 2 == 0)
 
 
 def _inputs(i: int) -> tuple[int, int, int, int]:
