@@ -21,7 +21,7 @@ from typing import Any
 from cellspec.description import CellDescription
 from cellspec.loader import load_cell
 from emulator.drive.mrj4a import MRJ4A
-from emulator.mechanics.robot import Robot, joint_to_enc_linear, joint_to_enc_rotary
+from emulator.mechanics.robot import AXES, Robot, joint_to_enc_linear, joint_to_enc_rotary
 from emulator.plc.cpu import FX3UCpu
 from emulator.plc.devices import DeviceMemory
 from emulator.plc.positioning.outputs import PulseOutputs
@@ -29,7 +29,6 @@ from emulator.pulse_unit.fx2n_1pg import FX2N1PG
 from emulator.signals import LineSignal
 from emulator.snapshots import restore_atomically
 
-AXES = ("x", "y", "z", "w")
 _SIGN_ON = LineSignal(0, True)
 _SIGN_OFF = LineSignal(0, False)
 

@@ -16,9 +16,7 @@ from cellspec.errors import ConfigError, ParameterError
 from cellspec.table import Table
 from emulator.cell.wiring import IoAssignment, build_io
 from emulator.drive.mrj4a import DriveParams
-from emulator.mechanics.robot import AxisSwitches, SwitchLayout
-
-AXES = ("x", "y", "z", "w")
+from emulator.mechanics.robot import AXES, AxisSwitches, SwitchLayout
 
 DEFAULT_SCAN_PERIOD_US = 1000  # FX3U scan; the paper's cell needs ~1 ms (ARCHITECTURE.md)
 # MR-J4-A PA13 for the paper's wiring: digit 1 = 1 pulse train + sign, digit 2 = 0 positive

@@ -22,7 +22,7 @@ from cellspec.description import Axes, Geometry, LinearAxis, RotaryAxis
 from cellspec.errors import ConfigError, StateError
 from emulator.drive.params import ENCODER_PULSES_PER_REV  # the motors' encoders
 
-AXIS_NAMES = ("x", "y", "z", "w")
+AXES = ("x", "y", "z", "w")  # the robot's four axes, motor order (the one definition)
 # Default placement in Z-phase pitches (one motor revolution, in joint units), all R; see
 # docs/drive.md "Switch placement". The DOG spans −0.1..+0.4 pitch around joint 0 (x, 20 mm
 # lead: −2..+8 mm): from the far side a DSZR at 50 kHz with 10,000 pls/rev lags 0.135 pitch
@@ -73,7 +73,7 @@ class SwitchLayout:
     w: AxisSwitches
 
     def __post_init__(self) -> None:
-        for name in AXIS_NAMES:
+        for name in AXES:
             getattr(self, name).validate(name)
 
     @classmethod
@@ -222,11 +222,11 @@ class Robot:
 
     def beyond_travel(self) -> dict[str, bool]:
         """Axes whose shaft is now past a hard stop (the joint is held at the stop)."""
-        return dict(zip(AXIS_NAMES, self._beyond(), strict=True))
+        return dict(zip(AXES, self._beyond(), strict=True))
 
     def crashed(self) -> dict[str, bool]:
         """Axes that have hit a hard stop since the last clear_crash() (latched)."""
-        return dict(zip(AXIS_NAMES, self._s.crashed, strict=True))
+        return dict(zip(AXES, self._s.crashed, strict=True))
 
     def clear_crash(self) -> None:
         self._s.crashed = [False] * 4
@@ -253,7 +253,7 @@ class Robot:
     # ---- switches ----------------------------------------------------------------------
     def switches(self) -> dict[str, SwitchStates]:
         """DOG and limit switch states per axis, from the (unclamped) joint positions."""
-        return dict(zip(AXIS_NAMES, self.switch_states, strict=True))
+        return dict(zip(AXES, self.switch_states, strict=True))
 
     # ---- gripper -----------------------------------------------------------------------
     @property

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from cellspec.errors import DeviceError, StateError
+from emulator.words import s32_from_words, s32_to_words, to_s16
+from emulator.words import to_s32 as to_s32  # (re-exported: protocols/modbus_pdu.py uses it)
 
 # Device kinds. Bit kinds: X, Y, M, S, TS (timer contact), CS (counter contact).
 # Word kinds: D, R, TN (timer current value), CN (counter current value; C200-C255 32-bit).
@@ -213,9 +215,7 @@ class DeviceMemory:
         if kind == "CN" and index >= C32_FIRST:
             check_exists(kind, index)
             return self.c32[index - C32_FIRST]
-        lo = self.get_word(kind, index)
-        hi = self.get_word(kind, index + 1)
-        return to_s32(lo | (hi << 16))
+        return s32_from_words(self.get_word(kind, index), self.get_word(kind, index + 1))
 
     def set_s32(self, kind: str, index: int, value: int) -> None:
         if kind == "CN" and index >= C32_FIRST:
@@ -223,8 +223,9 @@ class DeviceMemory:
             self.c32[index - C32_FIRST] = to_s32(value)
             return
         check_exists(kind, index + 1)
-        self.set_word(kind, index, value & 0xFFFF)
-        self.set_word(kind, index + 1, (value >> 16) & 0xFFFF)
+        low, high = s32_to_words(value)
+        self.set_word(kind, index, low)
+        self.set_word(kind, index + 1, high)
 
     # ---- power cycle ----
     def clear_non_latched(self) -> None:
@@ -329,13 +330,3 @@ def _clear_outside_words(table: array[int], keep: tuple[tuple[int, int], ...]) -
         table[i] = 0
     for a, chunk in saved:
         table[a : a + len(chunk)] = chunk
-
-
-def to_s16(v: int) -> int:
-    v &= 0xFFFF
-    return v - 0x10000 if v & 0x8000 else v
-
-
-def to_s32(v: int) -> int:
-    v &= 0xFFFFFFFF
-    return v - 0x100000000 if v & 0x80000000 else v

@@ -8,8 +8,8 @@ so the table can be read (and documented, docs/positioning.md) on its own.
 from __future__ import annotations
 
 from cellspec.errors import DeviceError
-from emulator.plc.devices import to_s32
 from emulator.profile import Ramp
+from emulator.words import s32_from_words, s32_to_words
 
 MODEL_CODE = 5110  # BFM #30
 BFM_COUNT = 32
@@ -108,9 +108,10 @@ def default_bfm() -> list[int]:
     """The 32 BFM words at power-on (DEFAULTS, 32-bit items low word first)."""
     words = [0] * BFM_COUNT
     for index, value, wide in DEFAULTS:
-        words[index] = value & 0xFFFF
+        low, high = s32_to_words(value)
+        words[index] = low
         if wide:
-            words[index + 1] = (value >> 16) & 0xFFFF
+            words[index + 1] = high
     return words
 
 
@@ -124,7 +125,7 @@ def bfm_ramp(bfm: list[int]) -> Ramp | int:
     """The ramp #3, #4-#6 and #15 give, or the #29 error code of the first bad item (R)."""
     if bfm[BFM_PARAMETERS] & (P_UNIT_MASK | P_MULTIPLIER_MASK):
         return error_code(BFM_PARAMETERS, ERR_UNSUPPORTED)
-    max_hz = to_s32(bfm[BFM_MAX_SPEED] | (bfm[BFM_MAX_SPEED + 1] << 16))
+    max_hz = s32_from_words(bfm[BFM_MAX_SPEED], bfm[BFM_MAX_SPEED + 1])
     if not MIN_SPEED_HZ <= max_hz <= MAX_SPEED_HZ:
         return error_code(BFM_MAX_SPEED, ERR_RANGE)
     bias_hz = bfm[BFM_BIAS_SPEED]

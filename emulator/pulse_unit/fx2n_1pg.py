@@ -24,7 +24,6 @@ from enum import Enum
 from typing import Any
 
 from cellspec.errors import DeviceError, StateError
-from emulator.plc.devices import to_s32
 from emulator.profile import PulseProfile, Ramp, pulse_line
 from emulator.pulse_unit.bfm import (
     BFM_COMMAND,
@@ -76,6 +75,7 @@ from emulator.pulse_unit.bfm import (
     error_code,
 )
 from emulator.signals import IDLE, LineSignal
+from emulator.words import s32_from_words, s32_to_words, to_s16
 
 # The BFM table moved to emulator.pulse_unit.bfm; these names stay importable from here.
 __all__ = ["DEFAULTS", "FX2N1PG", "MODEL_CODE", "Operation", "ZeroPhase", "error_code"]
@@ -155,11 +155,10 @@ class FX2N1PG:
         self.bfm[index] = word
 
     def _s32(self, index: int) -> int:
-        return to_s32(self.bfm[index] | (self.bfm[index + 1] << 16))
+        return s32_from_words(self.bfm[index], self.bfm[index + 1])
 
     def _set_s32(self, index: int, value: int) -> None:
-        self.bfm[index] = value & 0xFFFF
-        self.bfm[index + 1] = (value >> 16) & 0xFFFF
+        self.bfm[index], self.bfm[index + 1] = s32_to_words(value)
 
     def current_address(self) -> int:
         """#27,#26 as a signed value, pulses."""
@@ -331,7 +330,7 @@ class FX2N1PG:
     def _carry_address(self, low: int) -> None:
         """The current address after a move whose new low word `low` left 0..0xFFFF."""
         high = self.bfm[BFM_CURRENT_ADDRESS + 1]
-        address = ((high - 0x10000 if high & 0x8000 else high) << 16) + low
+        address = (to_s16(high) << 16) + low
         if not -(1 << 31) <= address < 1 << 31:
             self.bfm[BFM_STATUS] |= S_OVERFLOW  # R: wraps and flags overflow
         self._set_s32(BFM_CURRENT_ADDRESS, address)

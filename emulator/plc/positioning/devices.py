@@ -10,8 +10,9 @@ Y000's block is D8340-D8349 / M8340-M8349; Y001 is +10, Y002 +20.
 from __future__ import annotations
 
 from cellspec.errors import ParameterError
-from emulator.plc.devices import DeviceMemory, to_s16
+from emulator.plc.devices import DeviceMemory
 from emulator.profile import Ramp
+from emulator.words import s32_to_words, to_s16
 
 CHANNELS = 3  # Y000, Y001, Y002 (Y003 needs an adapter: not modelled)
 D_BASE = 8340  # Y000's block; Y001 is +10, Y002 +20 (HARDWARE.md)
@@ -73,9 +74,10 @@ def _default_words() -> dict[int, int]:
     for ch in range(CHANNELS):
         base = D_BASE + CHANNEL_STRIDE * ch
         for offset, value in POSITIONING_DEFAULTS.items():
-            words[base + offset] = value & 0xFFFF
+            low, high = s32_to_words(value)
+            words[base + offset] = low
             if offset in POSITIONING_WIDE_OFFSETS:
-                words[base + offset + 1] = (value >> 16) & 0xFFFF
+                words[base + offset + 1] = high
     return words
 
 

@@ -24,7 +24,7 @@ from enum import Enum
 from typing import Any
 
 from cellspec.errors import StateError
-from emulator.plc.devices import DeviceMemory, to_s16
+from emulator.plc.devices import DeviceMemory
 from emulator.plc.ports import PositioningRequest
 from emulator.plc.positioning.devices import (
     D_CREEP,
@@ -39,6 +39,7 @@ from emulator.plc.positioning.devices import (
     d_block,
 )
 from emulator.profile import PulseProfile, Ramp
+from emulator.words import to_s16
 
 
 class Phase(Enum):
