@@ -2,9 +2,12 @@
 
     python benchmarks/fingerprint.py            # 2-box job, prints the hash and the figures
     python benchmarks/fingerprint.py --boxes 27 # the whole job (about 10 s)
+    python benchmarks/fingerprint.py --drop cpu.scan_state.positioning_idle
 
 A refactor that keeps behaviour bit for bit prints the same line before and after
-(`state_sha256` leaves the program's text out, so a comment edit in the .il keeps it).
+(`state_sha256` leaves the program's text out, so a comment edit in the .il keeps it). `--drop`
+(repeatable, a dotted path into the snapshot) hashes the snapshot without that entry, to
+compare with a version whose snapshot did not have it yet.
 """
 
 from __future__ import annotations
@@ -19,10 +22,16 @@ from cellspec.loader import load_cell
 from emulator.cell import Cell
 
 
-def fingerprint(boxes: int) -> dict[str, object]:
+def fingerprint(boxes: int, drop: tuple[str, ...] = ()) -> dict[str, object]:
     cell = Cell(load_cell())
     worst = run_lockstep_job(cell, boxes).worst_release_error_pls
     snap = cell.snapshot()
+    for path in drop:
+        *parents, leaf = path.split(".")
+        node = snap
+        for key in parents:
+            node = node[key]
+        del node[leaf]
     blob = json.dumps(snap, sort_keys=True).encode()
     # The snapshot carries the program's text: a comment edit in the .il changes the complete
     # hash. The state hash leaves the text out, so it shows behaviour alone.
@@ -41,8 +50,9 @@ def fingerprint(boxes: int) -> dict[str, object]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--boxes", type=int, default=2)
+    ap.add_argument("--drop", action="append", default=[], metavar="PATH")
     args = ap.parse_args()
-    print(json.dumps(fingerprint(args.boxes)))
+    print(json.dumps(fingerprint(args.boxes, tuple(args.drop))))
 
 
 if __name__ == "__main__":

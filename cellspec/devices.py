@@ -3,7 +3,10 @@
 Both the emulator (IL operands, device memory, the cell's I/O assignment) and the HMI side (the
 register contract, the FX3U Modbus assignment) name devices; they read the names and the ranges
 from here so that one rule decides what a device is. Ranges follow docs/hardware.md#fx3u-devices
-(tag M). Also the signed views of 16- and 32-bit words (two's complement, as the FX3U stores them).
+(tag M). Also the signed views of 16- and 32-bit words (two's complement, a 32-bit value a pair
+low word first, as the FX3U stores them): the one place of those rules. The compiled scan writes
+the same rules as expressions into its source (`(w ^ 0x8000) - 0x8000`,
+emulator/plc/compiler/expr.py): generated text, not a second helper.
 """
 
 from __future__ import annotations
@@ -115,10 +118,22 @@ def check_exists(kind: str, index: int, text: str | None = None) -> None:
 
 
 def to_s16(v: int) -> int:
+    """The low 16 bits of `v` as a signed value (-32768..32767)."""
     v &= 0xFFFF
     return v - 0x10000 if v & 0x8000 else v
 
 
 def to_s32(v: int) -> int:
+    """The low 32 bits of `v` as a signed value (-2**31..2**31-1)."""
     v &= 0xFFFFFFFF
     return v - 0x100000000 if v & 0x80000000 else v
+
+
+def s32_from_words(low: int, high: int) -> int:
+    """The signed 32-bit value of a word pair (each word 0..0xFFFF), low word first."""
+    return to_s32(low | (high << 16))
+
+
+def s32_to_words(value: int) -> tuple[int, int]:
+    """(low word, high word) of `value`'s 32-bit two's complement."""
+    return value & 0xFFFF, (value >> 16) & 0xFFFF

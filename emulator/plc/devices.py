@@ -24,6 +24,8 @@ from cellspec.devices import (
     X_COUNT,
     Y_COUNT,
     check_exists,
+    s32_from_words,
+    s32_to_words,
     to_s16,
     to_s32,
 )
@@ -125,9 +127,7 @@ class DeviceMemory:
         if kind == "CN" and index >= C32_FIRST:
             check_exists(kind, index)
             return self.c32[index - C32_FIRST]
-        lo = self.get_word(kind, index)
-        hi = self.get_word(kind, index + 1)
-        return to_s32(lo | (hi << 16))
+        return s32_from_words(self.get_word(kind, index), self.get_word(kind, index + 1))
 
     def set_s32(self, kind: str, index: int, value: int) -> None:
         if kind == "CN" and index >= C32_FIRST:
@@ -135,8 +135,9 @@ class DeviceMemory:
             self.c32[index - C32_FIRST] = to_s32(value)
             return
         check_exists(kind, index + 1)
-        self.set_word(kind, index, value & 0xFFFF)
-        self.set_word(kind, index + 1, (value >> 16) & 0xFFFF)
+        low, high = s32_to_words(value)
+        self.set_word(kind, index, low)
+        self.set_word(kind, index + 1, high)
 
     # ---- power cycle ----
     def clear_non_latched(self) -> None:

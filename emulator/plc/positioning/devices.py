@@ -10,7 +10,7 @@ Y000's block is D8340-D8349 / M8340-M8349; Y001 is +10, Y002 +20.
 
 from __future__ import annotations
 
-from cellspec.devices import to_s16
+from cellspec.devices import s32_to_words, to_s16
 from cellspec.errors import ParameterError
 from cellspec.hardware import FX3U_FREQ_MAX_HZ, FX3U_FREQ_MIN_HZ, FX3U_POSITION_LIMIT_PLS
 from emulator.plc.devices import DeviceMemory
@@ -77,9 +77,10 @@ def _default_words() -> dict[int, int]:
     for ch in range(CHANNELS):
         base = D_BASE + CHANNEL_STRIDE * ch
         for offset, value in POSITIONING_DEFAULTS.items():
-            words[base + offset] = value & 0xFFFF
+            low, high = s32_to_words(value)
+            words[base + offset] = low
             if offset in POSITIONING_WIDE_OFFSETS:
-                words[base + offset + 1] = (value >> 16) & 0xFFFF
+                words[base + offset + 1] = high
     return words
 
 
