@@ -2,9 +2,9 @@
 
 Everything that turns a Modbus address into an FX3U device (the server, the HMI client, the
 docs) reads these tables; no address arithmetic lives anywhere else. Bit tables are
-HARDWARE.md "FX3U Modbus slave" (tag M, FX3U-485ADP-MB manual JY997D26201); the word table is
+the FX3U-485ADP-MB manual JY997D26201 (tag M); the word table is
 the widely cited default layout (tag R: the manual page was not found). The TCP face uses the
-serial slave's assignment because no vendor text for FX3U Modbus TCP was found (HARDWARE.md).
+serial slave's assignment because no vendor text for FX3U Modbus TCP was found.
 
 Run `python -m protocols.modbus_map` to print the generated part of docs/modbus.md.
 """
@@ -42,7 +42,7 @@ class Area:
     first_index: int
     encoding: Encoding
     writable: bool
-    tag: str  # HARDWARE.md source tag of this row (M/S/R)
+    tag: str  # source of this row: M manual text, S secondary, R widely quoted (docs/modbus.md)
 
     @property
     def stop(self) -> int:
@@ -67,7 +67,7 @@ def _reg(start: int, stop_incl: int, kind: str, first: int, enc: Encoding = Enco
     return Area(start, stop_incl - start + 1, kind, first, enc, True, "R")
 
 
-# Coils (FC 01/05/0F), HARDWARE.md bit-device assignment (M).
+# Coils (FC 01/05/0F): the manual's default bit-device assignment (M).
 COILS: tuple[Area, ...] = (
     _bit(0x0000, 7680, "M", 0),
     _bit(0x1E00, 512, "M", 8000),
@@ -81,7 +81,7 @@ COILS: tuple[Area, ...] = (
 DISCRETE_INPUTS: tuple[Area, ...] = (*COILS, _bit(0x3400, 256, "X", 0, writable=False))
 
 _P = Encoding.PACKED_BITS
-# Holding registers (FC 03/06/10/16/17) = input registers (FC 04), HARDWARE.md word-device
+# Holding registers (FC 03/06/10/16/17) = input registers (FC 04), the widely cited word-device
 # assignment (R). X registers are read-only (our choice, see docs/modbus.md): X are the
 # cell's physical inputs, rewritten from the robot's switches every scan, and the bit map
 # does not offer X as coils either.
@@ -122,7 +122,7 @@ TABLES: dict[Table, tuple[Area, ...]] = {
 
 @dataclass(frozen=True, slots=True)
 class FunctionSpec:
-    """One supported function code and its quantity limits (HARDWARE.md, M; spec v1.1b3)."""
+    """One supported function code and its quantity limits (manual JY997D26201, M; spec v1.1b3)."""
 
     code: int
     name: str
@@ -148,8 +148,8 @@ FUNCTIONS: tuple[FunctionSpec, ...] = (
         0x17, "Read/Write Multiple Registers", Table.HOLDING_REGISTERS, 1, 125, "write 1-121"
     ),
 )
-FC17_MAX_WRITE = 121  # HARDWARE.md (M): FC17 write 1-121
-SLAVE_ID = 0xF3  # HARDWARE.md (M): FC11 slave ID F3h
+FC17_MAX_WRITE = 121  # manual JY997D26201 (M): FC17 write 1-121
+SLAVE_ID = 0xF3  # manual JY997D26201 (M): FC11 slave ID F3h
 
 
 def find_area(table: Table, address: int) -> Area | None:

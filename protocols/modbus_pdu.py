@@ -4,8 +4,10 @@ Pure (no I/O), after h11: the server owns the socket and calls `handle_pdu` at E
 Checks follow the state diagrams of the Modbus Application Protocol v1.1b3, in their order:
 function code (01), then quantity, byte count and value (03), then address (02), then
 execution (04). Everything is validated before anything is written, so a refused request
-never leaves a partial write behind. Quantity limits are the FX3U-485ADP-MB's (HARDWARE.md, M),
-declared in `modbus_map.FUNCTIONS`.
+never leaves a partial write behind. Quantity limits are the FX3U-485ADP-MB's (manual
+JY997D26201, M), declared in `modbus_map.FUNCTIONS`. An `AccessPolicy` (modbus_access) may
+refuse write functions (01, checked with the function code) or write addresses (02, checked
+with the addresses).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import sys
 from array import array
 
 from emulator.plc.devices import C32_FIRST, DeviceMemory, to_s32
+from protocols.modbus_access import OPEN, AccessPolicy
 from protocols.modbus_map import (
     FC17_MAX_WRITE,
     FUNCTIONS,
@@ -36,8 +39,9 @@ _LIMITS = {fn.code: (fn.min_quantity, fn.max_quantity) for fn in FUNCTIONS}
 _SWAP = sys.byteorder == "little"  # register values go on the wire big-endian
 
 
-class ModbusException(Exception):
-    """A request the server answers with an exception code (only inside this module)."""
+class RequestRefused(Exception):
+    """A request the server answers with an exception code (only inside this module; named so
+    it does not shadow pymodbus's ModbusException)."""
 
     def __init__(self, code: int) -> None:
         super().__init__(code)
@@ -49,7 +53,9 @@ def exception_pdu(function: int, code: int) -> bytes:
     return bytes(((function & 0x7F) | 0x80, code))
 
 
-def handle_pdu(pdu: bytes, memory: DeviceMemory, *, running: bool) -> bytes:
+def handle_pdu(
+    pdu: bytes, memory: DeviceMemory, *, running: bool, access: AccessPolicy = OPEN
+) -> bytes:
     """Apply one request to memory and return the response PDU (never raises)."""
     if not pdu:
         return exception_pdu(0, ILLEGAL_DATA_VALUE)
@@ -57,9 +63,12 @@ def handle_pdu(pdu: bytes, memory: DeviceMemory, *, running: bool) -> bytes:
     handler = _HANDLERS.get(function)
     if handler is None:
         return exception_pdu(function, ILLEGAL_FUNCTION)
+    refused = access.refuses_function(function)
+    if refused is not None:
+        return exception_pdu(function, refused)
     try:
-        return handler(pdu, memory, running)
-    except ModbusException as exc:
+        return handler(pdu, memory, running, access)
+    except RequestRefused as exc:
         return exception_pdu(function, exc.code)
     except Exception:  # the spec's "server device failure": answer 04, keep serving
         log.exception("Modbus request %s failed", pdu.hex())
@@ -71,7 +80,7 @@ def handle_pdu(pdu: bytes, memory: DeviceMemory, *, running: bool) -> bytes:
 
 def _need_length(pdu: bytes, length: int) -> None:
     if len(pdu) != length:  # implied length wrong: spec, exception 03
-        raise ModbusException(ILLEGAL_DATA_VALUE)
+        raise RequestRefused(ILLEGAL_DATA_VALUE)
 
 
 def _u16(pdu: bytes, at: int) -> int:
@@ -81,18 +90,24 @@ def _u16(pdu: bytes, at: int) -> int:
 def _check_quantity(function: int, quantity: int, maximum: int | None = None) -> None:
     low, high = _LIMITS[function]
     if not low <= quantity <= (high if maximum is None else maximum):
-        raise ModbusException(ILLEGAL_DATA_VALUE)
+        raise RequestRefused(ILLEGAL_DATA_VALUE)
 
 
-def _segments(table: Table, start: int, count: int, *, write: bool) -> list[tuple[Area, int, int]]:
+def _segments(
+    table: Table, start: int, count: int, *, write: AccessPolicy | None
+) -> list[tuple[Area, int, int]]:
     """Split [start, start+count) into (area, offset in area, n); 02 if any address is not
-    mapped (or, for writes, not writable)."""
+    mapped (or, for a write, given as its access policy, not writable)."""
+    if write is not None:
+        refused = write.refuses_write(table, start, count)
+        if refused is not None:
+            raise RequestRefused(refused)
     out: list[tuple[Area, int, int]] = []
     address, stop = start, start + count
     while address < stop:
         area = find_area(table, address)
-        if area is None or (write and not area.writable):
-            raise ModbusException(ILLEGAL_DATA_ADDRESS)
+        if area is None or (write is not None and not area.writable):
+            raise RequestRefused(ILLEGAL_DATA_ADDRESS)
         n = min(stop, area.stop) - address
         out.append((area, address - area.start, n))
         address += n
@@ -193,29 +208,31 @@ _READ_TABLES = {
 }
 
 
-def _fc_read(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes:
+def _fc_read(pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy) -> bytes:
     """FC 01/02 (bits) and 03/04 (registers): spec 6.1-6.4, same request layout."""
     _need_length(pdu, 5)
     start, quantity = _u16(pdu, 1), _u16(pdu, 3)
     _check_quantity(pdu[0], quantity)
     table, read = _READ_TABLES[pdu[0]]
-    data = read(memory, _segments(table, start, quantity, write=False))
+    data = read(memory, _segments(table, start, quantity, write=None))
     return bytes((pdu[0], len(data))) + data
 
 
-def _fc_write_coil(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes:
+def _fc_write_coil(pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy) -> bytes:
     _need_length(pdu, 5)
     value = _u16(pdu, 3)
     if value not in (0x0000, 0xFF00):  # spec 6.5: any other value is illegal (03)
-        raise ModbusException(ILLEGAL_DATA_VALUE)
-    segs = _segments(Table.COILS, _u16(pdu, 1), 1, write=True)
+        raise RequestRefused(ILLEGAL_DATA_VALUE)
+    segs = _segments(Table.COILS, _u16(pdu, 1), 1, write=access)
     _write_bits(memory, segs, b"\x01" if value else b"\x00")
     return bytes(pdu)
 
 
-def _fc_write_register(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes:
+def _fc_write_register(
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy
+) -> bytes:
     _need_length(pdu, 5)
-    segs = _segments(Table.HOLDING_REGISTERS, _u16(pdu, 1), 1, write=True)
+    segs = _segments(Table.HOLDING_REGISTERS, _u16(pdu, 1), 1, write=access)
     _write_registers(memory, segs, pdu[3:5])
     return bytes(pdu)
 
@@ -226,36 +243,40 @@ _WRITE_TABLES = {  # (table, writer, bits per item: byte count is quantity × bi
 }
 
 
-def _fc_write_multiple(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes:
+def _fc_write_multiple(
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy
+) -> bytes:
     """FC 0F (coils) and 10 (registers): spec 6.11-6.12, same request layout; the reply
     echoes start address and quantity."""
     if len(pdu) < 6:
-        raise ModbusException(ILLEGAL_DATA_VALUE)
+        raise RequestRefused(ILLEGAL_DATA_VALUE)
     start, quantity, byte_count = _u16(pdu, 1), _u16(pdu, 3), pdu[5]
     _check_quantity(pdu[0], quantity)
     table, write, bits = _WRITE_TABLES[pdu[0]]
     if byte_count != (quantity * bits + 7) // 8 or len(pdu) != 6 + byte_count:
-        raise ModbusException(ILLEGAL_DATA_VALUE)
-    write(memory, _segments(table, start, quantity, write=True), pdu[6:])
+        raise RequestRefused(ILLEGAL_DATA_VALUE)
+    write(memory, _segments(table, start, quantity, write=access), pdu[6:])
     return bytes(pdu[:5])
 
 
-def _fc_diagnostics(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes:
+def _fc_diagnostics(pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy) -> bytes:
     if len(pdu) < 3:
-        raise ModbusException(ILLEGAL_DATA_VALUE)
+        raise RequestRefused(ILLEGAL_DATA_VALUE)
     if _u16(pdu, 1) != 0x0000:  # only "return query data"; spec: unsupported sub-function 01
-        raise ModbusException(ILLEGAL_FUNCTION)
+        raise RequestRefused(ILLEGAL_FUNCTION)
     return bytes(pdu)
 
 
-def _fc_report_slave_id(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes:
+def _fc_report_slave_id(
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy
+) -> bytes:
     _need_length(pdu, 1)
     return bytes((0x11, 2, SLAVE_ID, 0xFF if running else 0x00))
 
 
-def _fc_mask_write(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes:
+def _fc_mask_write(pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy) -> bytes:
     _need_length(pdu, 7)
-    segs = _segments(Table.HOLDING_REGISTERS, _u16(pdu, 1), 1, write=True)
+    segs = _segments(Table.HOLDING_REGISTERS, _u16(pdu, 1), 1, write=access)
     and_mask, or_mask = _u16(pdu, 3), _u16(pdu, 5)
     current = int.from_bytes(_read_registers(memory, segs), "big")
     # spec 6.16: Result = (Current AND And_Mask) OR (Or_Mask AND (NOT And_Mask))
@@ -264,17 +285,17 @@ def _fc_mask_write(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes:
     return bytes(pdu)
 
 
-def _fc_read_write(pdu: bytes, memory: DeviceMemory, running: bool) -> bytes:
+def _fc_read_write(pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy) -> bytes:
     if len(pdu) < 10:
-        raise ModbusException(ILLEGAL_DATA_VALUE)
+        raise RequestRefused(ILLEGAL_DATA_VALUE)
     read_start, read_qty = _u16(pdu, 1), _u16(pdu, 3)
     write_start, write_qty, byte_count = _u16(pdu, 5), _u16(pdu, 7), pdu[9]
     _check_quantity(0x17, read_qty)
     _check_quantity(0x17, write_qty, FC17_MAX_WRITE)
     if byte_count != 2 * write_qty or len(pdu) != 10 + byte_count:
-        raise ModbusException(ILLEGAL_DATA_VALUE)
-    read_segs = _segments(Table.HOLDING_REGISTERS, read_start, read_qty, write=False)
-    write_segs = _segments(Table.HOLDING_REGISTERS, write_start, write_qty, write=True)
+        raise RequestRefused(ILLEGAL_DATA_VALUE)
+    read_segs = _segments(Table.HOLDING_REGISTERS, read_start, read_qty, write=None)
+    write_segs = _segments(Table.HOLDING_REGISTERS, write_start, write_qty, write=access)
     _write_registers(memory, write_segs, pdu[10:])  # spec 6.17: the write happens first
     data = _read_registers(memory, read_segs)
     return bytes((0x17, len(data))) + data

@@ -1,47 +1,60 @@
-"""The PLC's Modbus TCP face: MBAP framing, per-connection pipelining, requests served at END.
+"""The PLC's Modbus TCP face: connections, bounded per-connection queues, service at END of scan.
 
-Each connection parses complete ADUs out of its byte stream (one ADU split over several TCP
-segments, or several ADUs in one segment, both work) and appends them to one queue shared by
-all connections. The core calls `ModbusServer.service_requests` at the END of every scan; it
-applies the queued requests to device memory one at a time, in arrival order, and sends the
-responses. Between ENDs nothing touches memory, so every read sees one whole scan.
+Each connection feeds its bytes to a pure `MbapDecoder` (protocols/mbap.py) and queues at most
+`max_pending` requests; the decoder keeps the rest of the stream and the socket stops being
+read until END makes room, so the cap holds while parsing. The core calls
+`ModbusServer.service_requests` at the END of every scan; it serves the connections round
+robin (connections that had nothing queued first, then the backlogged ones, one request
+each per turn), applying each request to device memory and queueing the reply, and stops when
+it has used its budget (`end_budget_ns`, by default 20 % of the scan period in wall time; at
+least one request per END). Between ENDs nothing touches memory, so every read sees one whole
+scan.
 
-MBAP (Modbus TCP implementation guide v1.0b): transaction id echoed; protocol id ≠ 0 →
-the ADU is dropped without a reply; a length field outside 2-254 cannot be resynchronised
-on a stream, so the connection is closed; an ADU left incomplete for `frame_timeout_s` (a
-length that promises more than is sent) closes the connection. Unit id: see UnitIdPolicy.
+Resources are bounded per connection: replies wait in the transport only up to
+`output_high_water` bytes; past it (`pause_writing`) the connection is neither served nor read
+until its client takes its replies. Work queued by a connection that closes is dropped. At the
+connection cap a new client is admitted by closing the connection idle longest (Modbus TCP
+implementation guide v1.0b, 4.2.1); TCP keep-alive finds vanished peers; an optional idle
+timeout closes silent ones. Every close is logged with its reason.
 
-Run standalone: `python -m protocols.modbus_server [--host H] [--port P] [--speed S|free]`.
+MBAP (guide v1.0b): transaction id echoed; protocol id ≠ 0 → dropped without a reply; a length
+field outside 2-254 closes the connection; an ADU left incomplete for `frame_timeout_s` closes
+it. Unit id: see UnitIdPolicy. Who may connect and write: `protocols.modbus_access`.
 """
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import contextlib
 import enum
 import logging
-import signal
-import struct
+import socket
+import time
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 from types import TracebackType
+from typing import Any
 
+from protocols.mbap import Frame, MbapDecoder, encode
+from protocols.modbus_access import OPEN, AccessPolicy
 from protocols.modbus_pdu import exception_pdu, handle_pdu
-from protocols.pacing import CellRuntime, CountingCore, Scannable, precise_event_loop
+from protocols.pacing import CellRuntime, Scannable
 
 log = logging.getLogger(__name__)
 
-DEFAULT_HOST = "127.0.0.1"  # STYLE.md: no open network defaults
+DEFAULT_HOST = "127.0.0.1"  # no open network defaults
 DEFAULT_PORT = 5020
-DEFAULT_STATION = 1  # R: FX3U-485ADP-MB station 1-247 (HARDWARE.md, M); 1 as the default
+DEFAULT_STATION = 1  # FX3U-485ADP-MB station 1-247 (manual JY997D26201, M); 1 as the default
 FRAME_TIMEOUT_S = 1.0  # R (ours): time allowed for the rest of a started ADU
-MAX_CONNECTIONS = 64  # R (ours): the issue asks for at least 16 concurrent clients
-MAX_PENDING_PER_CONNECTION = 64  # R (ours): beyond this, stop reading that socket until END
+MAX_CONNECTIONS = 64  # R (ours)
+MAX_PENDING_PER_CONNECTION = 64  # R (ours): requests queued per connection; the rest wait unread
+OUTPUT_HIGH_WATER = 64 * 1024  # R (ours): reply bytes buffered per connection before it pauses
+END_BUDGET_FRACTION = 0.2  # R (ours): END service may use 20 % of the scan period (wall time)
+KEEPALIVE_IDLE_S = 60  # R (ours): TCP keep-alive probes after 60 s of silence,
+KEEPALIVE_INTERVAL_S = 10  # every 10 s,
+KEEPALIVE_COUNT = 3  # 3 unanswered probes close the connection (~90 s for a vanished peer)
 GATEWAY_TARGET_FAILED = 0x0B  # spec v1.1b3 exception 0B
-
-_MBAP = struct.Struct(">HHHB")  # transaction id, protocol id, length, unit id
-_MAX_LENGTH = 254  # unit id + PDU of at most 253 bytes (ADU ≤ 260)
 
 
 class UnitIdPolicy(enum.Enum):
@@ -51,72 +64,121 @@ class UnitIdPolicy(enum.Enum):
     GATEWAY_EXCEPTION = "exception-0B"  # reply exception 0B (gateway target failed)
 
 
+class CloseReason(enum.Enum):
+    """Why a connection was closed (logged with each close)."""
+
+    PEER = "closed by the client"
+    LOST = "connection lost (reset, or keep-alive probes unanswered)"
+    FRAMING = "MBAP framing error"
+    INCOMPLETE = "ADU left incomplete"
+    IDLE = "idle timeout"
+    RECLAIMED = "slot reclaimed for a new client (connection cap, idle longest)"
+    NOT_ALLOWED = "peer not in --allow-from"
+    SHUTDOWN = "server shutting down"
+
+
+@dataclass(slots=True)
+class ServerStats:
+    """What the server did, for tests, benchmarks and logs."""
+
+    accepted: int = 0
+    requests_served: int = 0
+    requests_dropped: int = 0  # queued by connections that closed before END
+    closes: dict[CloseReason, int] | None = None
+    ends_cut_by_budget: int = 0  # ENDs that left work for the next scan
+    max_end_ns: int = 0  # longest END service, wall time
+
+    def count_close(self, reason: CloseReason) -> None:
+        if self.closes is None:
+            self.closes = {}
+        self.closes[reason] = self.closes.get(reason, 0) + 1
+
+    def closed(self, reason: CloseReason) -> int:
+        return (self.closes or {}).get(reason, 0)
+
+
 class _Connection(asyncio.Protocol):
-    """One client's byte stream → complete ADUs on the server's queue."""
+    """One client: its decoder, its request queue, its flow-control state."""
 
     def __init__(self, server: ModbusServer) -> None:
         self.server = server
-        self.buffer = bytearray()
+        self.decoder = MbapDecoder()
+        self.queue: deque[tuple[int, int, bytes]] = deque()  # (transaction id, unit id, PDU)
+        self.out = bytearray()  # replies of the current END
         self.transport: asyncio.Transport | None = None
-        self.pending = 0
-        self.paused = False
+        self.peer = "?"
+        self.reading = True
+        self.write_paused = False
+        self.queued = False  # in the server's fresh or backlog ring
+        self.last_active_ns = time.monotonic_ns()
         self.timer: asyncio.TimerHandle | None = None
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         assert isinstance(transport, asyncio.Transport)
         self.transport = transport
-        if len(self.server.connections) >= self.server.max_connections:
-            log.warning("refusing a Modbus connection: %d open", len(self.server.connections))
-            transport.close()
-            return
-        self.server.connections.add(self)
+        peer = transport.get_extra_info("peername")
+        self.peer = f"{peer[0]}:{peer[1]}" if peer else "?"
+        self.server._admit(self, str(peer[0]) if peer else "")
 
     def connection_lost(self, exc: Exception | None) -> None:
-        self.server.connections.discard(self)
-        if self.timer is not None:
-            self.timer.cancel()
+        if self.transport is not None:  # not closed by us: by the client, or lost
+            self.server._forget(self, CloseReason.LOST if exc else CloseReason.PEER)
         self.transport = None
 
     def data_received(self, data: bytes) -> None:
-        buf = self.buffer
-        buf += data
+        self.last_active_ns = time.monotonic_ns()
+        self.pull(data)
+
+    def pull(self, data: bytes = b"") -> None:
+        """Queue frames from `data` and the decoder's buffer up to the cap; pause or resume."""
         server = self.server
-        consumed = 0
-        while len(buf) - consumed >= 7:
-            tid, pid, length, unit = _MBAP.unpack_from(buf, consumed)
-            if not 2 <= length <= _MAX_LENGTH:
-                log.warning("closing Modbus connection: MBAP length %d outside 2-254", length)
-                self.close()
-                return
-            end = consumed + 6 + length
-            if len(buf) < end:
-                break  # rest of this ADU still on its way
-            if pid == 0:
-                server.enqueue(self, tid, unit, bytes(buf[consumed + 7 : end]))
-            consumed = end
-        if consumed:
-            del buf[:consumed]
-        if self.timer is not None and (consumed or not buf):
-            self.timer.cancel()
-            self.timer = None
-        if buf and self.timer is None:
+        frames = self.decoder.feed(data, limit=server.max_pending - len(self.queue))
+        if not isinstance(frames, list) or self.decoder.error is not None:
+            error = self.decoder.error
+            log.warning("Modbus %s: %s", self.peer, error.reason if error else "framing error")
+            self.close(CloseReason.FRAMING)
+            return
+        if frames:
+            server._enqueue(self, frames)
+            if self.timer is not None:
+                self.timer.cancel()
+                self.timer = None
+        transport = self.transport
+        if transport is None:
+            return
+        want = not self.write_paused and not self.decoder.has_frame
+        want = want and len(self.queue) < server.max_pending
+        if want != self.reading:
+            self.reading = want
+            (transport.resume_reading if want else transport.pause_reading)()
+        if want and self.decoder.buffered and self.timer is None:
             loop = asyncio.get_running_loop()
             self.timer = loop.call_later(server.frame_timeout_s, self._frame_timed_out)
-        if self.pending >= server.max_pending and self.transport is not None:
-            self.transport.pause_reading()
-            self.paused = True
+        elif not want and self.timer is not None:
+            self.timer.cancel()
+            self.timer = None
+
+    def pause_writing(self) -> None:
+        self.write_paused = True  # the client is not taking its replies: stop serving it
+        self.pull()
+
+    def resume_writing(self) -> None:
+        self.write_paused = False
+        self.last_active_ns = time.monotonic_ns()
+        self.server._requeue(self)
+        self.pull()
 
     def _frame_timed_out(self) -> None:
         self.timer = None
-        if self.buffer:
-            timeout_s = self.server.frame_timeout_s
-            log.warning("closing Modbus connection: ADU incomplete for %.2f s", timeout_s)
-            self.close()
+        if self.decoder.buffered and not self.decoder.has_frame:
+            self.close(CloseReason.INCOMPLETE)
 
-    def close(self) -> None:
-        self.buffer.clear()
+    def close(self, reason: CloseReason) -> None:
+        """Close with a logged reason; queued work is dropped."""
         if self.transport is not None:
+            self.server._forget(self, reason)
             self.transport.close()
+            self.transport = None
 
 
 class ModbusServer:
@@ -130,24 +192,39 @@ class ModbusServer:
         port: int = DEFAULT_PORT,
         station: int = DEFAULT_STATION,
         unit_policy: UnitIdPolicy = UnitIdPolicy.IGNORE,
+        access: AccessPolicy = OPEN,
         frame_timeout_s: float = FRAME_TIMEOUT_S,
+        idle_timeout_s: float | None = None,
         max_connections: int = MAX_CONNECTIONS,
         max_pending: int = MAX_PENDING_PER_CONNECTION,
+        output_high_water: int = OUTPUT_HIGH_WATER,
+        end_budget_ns: int | None = None,
     ) -> None:
         if not 1 <= station <= 247:
             raise ValueError(f"Modbus station must be 1-247 (FX3U-485ADP-MB), got {station}")
+        if max_connections < 1 or max_pending < 1:
+            raise ValueError("max_connections and max_pending must be ≥ 1")
         self.core = core
         self.host = host
         self.port = port
         self.accepted_units = frozenset((0x00, 0xFF, station))
         self.unit_policy = unit_policy
+        self.access = access
         self.frame_timeout_s = frame_timeout_s
+        self.idle_timeout_s = idle_timeout_s
         self.max_connections = max_connections
         self.max_pending = max_pending
+        self.output_high_water = output_high_water
+        if end_budget_ns is None:
+            end_budget_ns = round(core.scan_period_ns * END_BUDGET_FRACTION)
+        self.end_budget_ns = end_budget_ns
         self.connections: set[_Connection] = set()
-        self.requests_served = 0
-        self._queue: deque[tuple[_Connection, int, int, bytes]] = deque()
+        self.stats = ServerStats()
+        self._fresh: deque[_Connection] = deque()  # had nothing queued: served first
+        self._backlog: deque[_Connection] = deque()  # still have work after their turn
+        self._pending = 0
         self._server: asyncio.Server | None = None
+        self._sweeper: asyncio.TimerHandle | None = None
 
     @property
     def address(self) -> tuple[str, int]:
@@ -157,12 +234,23 @@ class ModbusServer:
         host, port = self._server.sockets[0].getsockname()[:2]
         return str(host), int(port)
 
+    @property
+    def requests_served(self) -> int:
+        return self.stats.requests_served
+
+    @property
+    def pending_requests(self) -> int:
+        """Requests queued for the coming ENDs (over all connections)."""
+        return self._pending
+
     async def __aenter__(self) -> ModbusServer:
         loop = asyncio.get_running_loop()
         self._server = await loop.create_server(
             lambda: _Connection(self), self.host, self.port, reuse_address=True
         )
         self.core.end_services.append(self.service_requests)
+        if self.idle_timeout_s is not None:
+            self._sweeper = loop.call_later(self._sweep_period_s, self._sweep)
         log.info("Modbus TCP server on %s:%d", *self.address)
         return self
 
@@ -174,114 +262,164 @@ class ModbusServer:
     ) -> None:
         with contextlib.suppress(ValueError):
             self.core.end_services.remove(self.service_requests)
+        if self._sweeper is not None:
+            self._sweeper.cancel()
         if self._server is not None:
             self._server.close()
             for conn in list(self.connections):
-                conn.close()
+                conn.close(CloseReason.SHUTDOWN)
             await self._server.wait_closed()
             self._server = None
-        self._queue.clear()
-
-    @property
-    def pending_requests(self) -> int:
-        """Requests queued for the next END."""
-        return len(self._queue)
 
     async def serve_forever(self) -> None:
         """Wait until cancelled (the listening socket is served by the event loop)."""
         await asyncio.Event().wait()
 
-    def enqueue(self, conn: _Connection, tid: int, unit: int, pdu: bytes) -> None:
-        """Queue one request (called by a connection); refused unit ids follow the policy."""
-        if unit not in self.accepted_units and self.unit_policy is UnitIdPolicy.IGNORE:
+    # ---- connections ----
+
+    def _admit(self, conn: _Connection, host: str) -> None:
+        transport = conn.transport
+        assert transport is not None
+        if not self.access.admits(host):
+            self.stats.count_close(CloseReason.NOT_ALLOWED)
+            log.warning("Modbus %s refused: %s", conn.peer, CloseReason.NOT_ALLOWED.value)
+            conn.transport = None
+            transport.close()
             return
-        conn.pending += 1
-        self._queue.append((conn, tid, unit, pdu))
+        if len(self.connections) >= self.max_connections:
+            idlest = min(self.connections, key=lambda c: c.last_active_ns)
+            idlest.close(CloseReason.RECLAIMED)
+        self.connections.add(conn)
+        self.stats.accepted += 1
+        transport.set_write_buffer_limits(high=self.output_high_water)
+        sock = transport.get_extra_info("socket")
+        if sock is not None:
+            _keepalive(sock)
+
+    def _forget(self, conn: _Connection, reason: CloseReason) -> None:
+        self.connections.discard(conn)
+        self.stats.count_close(reason)
+        self.stats.requests_dropped += len(conn.queue)
+        self._pending -= len(conn.queue)
+        conn.queue.clear()
+        if conn.timer is not None:
+            conn.timer.cancel()
+            conn.timer = None
+        level = (
+            logging.INFO if reason in (CloseReason.PEER, CloseReason.SHUTDOWN) else logging.WARNING
+        )
+        log.log(level, "Modbus %s closed: %s", conn.peer, reason.value)
+
+    @property
+    def _sweep_period_s(self) -> float:
+        assert self.idle_timeout_s is not None
+        return min(1.0, self.idle_timeout_s / 4)
+
+    def _sweep(self) -> None:
+        assert self.idle_timeout_s is not None
+        oldest_ns = time.monotonic_ns() - round(self.idle_timeout_s * 1e9)
+        for conn in [c for c in self.connections if c.last_active_ns < oldest_ns]:
+            conn.close(CloseReason.IDLE)
+        self._sweeper = asyncio.get_running_loop().call_later(self._sweep_period_s, self._sweep)
+
+    # ---- requests ----
+
+    def _enqueue(self, conn: _Connection, frames: list[Frame]) -> None:
+        accepted = self.accepted_units
+        ignore = self.unit_policy is UnitIdPolicy.IGNORE
+        before = len(conn.queue)
+        for f in frames:
+            if f.protocol_id != 0 or (ignore and f.unit_id not in accepted):
+                continue  # guide 3.1.3: not Modbus; a station not addressed stays silent
+            conn.queue.append((f.transaction_id, f.unit_id, f.pdu))
+        self._pending += len(conn.queue) - before
+        if before == 0:
+            self._requeue(conn)
+
+    def _requeue(self, conn: _Connection) -> None:
+        if conn.queue and not conn.queued and not conn.write_paused:
+            conn.queued = True
+            self._fresh.append(conn)
 
     def service_requests(self) -> None:
-        """END service: apply every queued request in arrival order and send the replies."""
-        queue = self._queue
-        if not queue:
+        """END service: serve queued requests round robin within the budget, send replies."""
+        fresh, backlog = self._fresh, self._backlog
+        if not fresh and not backlog:
             return
-        memory, running = self.core.memory, self.core.running
+        clock = time.perf_counter_ns
+        start_ns = clock()
+        deadline_ns = start_ns + self.end_budget_ns
+        memory, running, access = self.core.memory, self.core.running, self.access
         accepted = self.accepted_units
-        out: dict[_Connection, bytearray] = {}
-        pack = _MBAP.pack
-        while queue:
-            conn, tid, unit, pdu = queue.popleft()
-            conn.pending -= 1
+        touched: list[_Connection] = []
+        served = 0
+        while fresh or backlog:
+            conn = fresh.popleft() if fresh else backlog.popleft()
+            conn.queued = False
+            if conn.transport is None or conn.write_paused or not conn.queue:
+                continue  # closed (work dropped), or parked until resume_writing
+            tid, unit, pdu = conn.queue.popleft()
             if unit in accepted:
-                reply = handle_pdu(pdu, memory, running=running)
+                reply = handle_pdu(pdu, memory, running=running, access=access)
             else:
-                reply = exception_pdu(pdu[0], GATEWAY_TARGET_FAILED)
-            chunk = out.get(conn)
-            if chunk is None:
-                chunk = out[conn] = bytearray()
-            chunk += pack(tid, 0, len(reply) + 1, unit)
-            chunk += reply
-            self.requests_served += 1
-        for conn, chunk in out.items():
+                reply = exception_pdu(pdu[0] if pdu else 0, GATEWAY_TARGET_FAILED)
+            if not conn.out:
+                touched.append(conn)
+            conn.out += encode(tid, unit, reply)
+            served += 1
+            if conn.queue:
+                conn.queued = True
+                backlog.append(conn)
+            if clock() >= deadline_ns:
+                break
+        self._pending -= served
+        self.stats.requests_served += served
+        if fresh or backlog:
+            self.stats.ends_cut_by_budget += 1
+        now_ns = time.monotonic_ns()
+        for conn in touched:
             transport = conn.transport
-            if transport is None or transport.is_closing():
-                continue
-            transport.write(chunk)
-            if conn.paused and conn.pending < self.max_pending:
-                conn.paused = False
-                transport.resume_reading()
+            if transport is not None:
+                conn.last_active_ns = now_ns
+                transport.write(conn.out)  # may call pause_writing
+            conn.out.clear()
+            if conn.transport is not None:
+                conn.pull()  # room in the queue: take buffered frames, resume reading
+        self.stats.max_end_ns = max(self.stats.max_end_ns, clock() - start_ns)
+
+
+def _keepalive(sock: socket.socket) -> None:
+    """TCP keep-alive on an accepted socket (Linux option names; others keep the OS defaults)."""
+    with contextlib.suppress(OSError):
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_KEEPALIVE, 1)
+        for name, value in (
+            ("TCP_KEEPIDLE", KEEPALIVE_IDLE_S),
+            ("TCP_KEEPINTVL", KEEPALIVE_INTERVAL_S),
+            ("TCP_KEEPCNT", KEEPALIVE_COUNT),
+        ):
+            option = getattr(socket, name, None)
+            if option is not None:
+                sock.setsockopt(socket.IPPROTO_TCP, option, value)
 
 
 async def serve(
     runtime: CellRuntime,
     *,
-    host: str = DEFAULT_HOST,
-    port: int = DEFAULT_PORT,
-    station: int = DEFAULT_STATION,
-    unit_policy: UnitIdPolicy = UnitIdPolicy.IGNORE,
     on_listening: Callable[[tuple[str, int]], None] | None = None,
+    **server_options: Any,
 ) -> None:
     """Run the core and its Modbus TCP face until cancelled (Ctrl-C under asyncio.run).
 
-    on_listening is called with the bound (host, port) once the socket listens (port=0
-    picks a free port).
+    `server_options` are ModbusServer's keyword arguments (host, port, station, access,
+    idle_timeout_s, ...). Paced, the END budget is 20 % of the scan's wall time (scan period /
+    speed). on_listening is called with the bound (host, port) once the socket listens.
     """
-    server = ModbusServer(
-        runtime.core, host=host, port=port, station=station, unit_policy=unit_policy
-    )
+    if runtime.speed is not None and "end_budget_ns" not in server_options:
+        wall_scan_ns = runtime.core.scan_period_ns / runtime.speed
+        server_options["end_budget_ns"] = round(wall_scan_ns * END_BUDGET_FRACTION)
+    server = ModbusServer(runtime.core, **server_options)
     async with server, asyncio.TaskGroup() as tasks:
         if on_listening is not None:
             on_listening(server.address)
         tasks.create_task(runtime.run(), name="cell-runtime")
         tasks.create_task(server.serve_forever(), name="modbus-server")
-
-
-def _speed(text: str) -> float | None:
-    return None if text == "free" else float(text)
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Standalone server on a CountingCore (the cell plugs in through `serve`)."""
-    parser = argparse.ArgumentParser(description="FX3U Modbus TCP server (counting core)")
-    parser.add_argument("--host", default=DEFAULT_HOST)
-    parser.add_argument("--port", type=int, default=DEFAULT_PORT)
-    parser.add_argument("--station", type=int, default=DEFAULT_STATION)
-    parser.add_argument("--speed", type=_speed, default=1.0, help="speed factor, or 'free'")
-    parser.add_argument("--scan-ms", type=float, default=1.0)
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO)
-    core = CountingCore(scan_period_ns=round(args.scan_ms * 1e6))
-    runtime = CellRuntime(core, speed=args.speed)
-
-    async def run() -> None:
-        task = asyncio.current_task()
-        assert task is not None
-        # SIGTERM (docker stop, kubernetes) shuts down like Ctrl-C: cancel, clean up, exit.
-        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, task.cancel)
-        await serve(runtime, host=args.host, port=args.port, station=args.station)
-
-    runner = asyncio.Runner(loop_factory=precise_event_loop)
-    with runner, contextlib.suppress(KeyboardInterrupt, asyncio.CancelledError):
-        runner.run(run())
-
-
-if __name__ == "__main__":
-    main()

@@ -11,6 +11,7 @@ END of every scan, as the real FX3U does.
 from __future__ import annotations
 
 import asyncio
+import math
 import selectors
 import time
 from collections.abc import Callable
@@ -94,8 +95,10 @@ class CellRuntime:
         speed: float | None = 1.0,
         clock_ns: Callable[[], int] = time.monotonic_ns,
     ) -> None:
-        if speed is not None and not speed > 0:
+        if speed is not None and not 0 < speed < math.inf:
             raise ValueError(f"CellRuntime speed must be > 0 or None (free-running), got {speed}")
+        if speed is not None and speed_ratio(speed) == 0:
+            raise ValueError(f"CellRuntime speed {speed:g} is below 1e-6 (pacing resolution)")
         self.core = core
         self.speed = speed
         self.clock_ns = clock_ns
@@ -110,7 +113,7 @@ class CellRuntime:
 
     async def _run_paced(self, speed: float) -> None:
         period_ns = self.core.scan_period_ns
-        ratio = Fraction(speed).limit_denominator(1_000_000)  # exact integer pacing
+        ratio = speed_ratio(speed)
         t0_ns = self.clock_ns()
         done = 0
         while True:
@@ -144,6 +147,11 @@ class CellRuntime:
         self.core.step(scans)
         self.stats.scans += scans
         self.stats.batches += 1
+
+
+def speed_ratio(speed: float) -> Fraction:
+    """The speed factor as the exact fraction pacing uses (denominator ≤ 10^6)."""
+    return Fraction(speed).limit_denominator(1_000_000)
 
 
 def scans_due(elapsed_ns: int, speed: Fraction, period_ns: int) -> int:

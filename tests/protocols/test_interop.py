@@ -19,7 +19,7 @@ from pyModbusTCP.utils import get_2comp, long_list_to_word, word_list_to_long
 from tests.helpers.server_thread import ServerThread
 
 MBPOLL = shutil.which("mbpoll")
-CURRENT_VALUE_Y0 = 0x1F40 + 340  # D8340/D8341: Y000 current value register (HARDWARE.md)
+CURRENT_VALUE_Y0 = 0x1F40 + 340  # D8340/D8341: Y000 current value register (docs/modbus.md)
 TARGET_X = 100  # D100/D101: x target pulses (the paper's DDRVA D100 D200 Y000 M100)
 
 
@@ -81,7 +81,7 @@ def test_mbpoll_writes_a_coil(server: ServerThread) -> None:
 def test_pymodbustcp_reads_current_values_and_writes_a_target(server: ServerThread) -> None:
     mem = server.core.memory
     mem.set_s32("D", 8340, -250_000)  # Y000
-    mem.set_s32("D", 8350, 99_999)  # Y001 (+10, HARDWARE.md)
+    mem.set_s32("D", 8350, 99_999)  # Y001 (+10, FX3U special registers)
     client = ModbusClient(host=server.address[0], port=server.address[1], timeout=2.0)
     try:
         words = client.read_holding_registers(CURRENT_VALUE_Y0, 12)

@@ -1,4 +1,4 @@
-"""The address map as data: lookups checked against HARDWARE.md by hand, and its shape."""
+"""The address map as data: lookups checked by hand against the manual's tables, and its shape."""
 
 from __future__ import annotations
 
@@ -98,7 +98,7 @@ def test_areas_are_sorted_and_disjoint(areas: tuple[Area, ...]) -> None:
 
 
 def test_area_sizes_match_the_device_counts() -> None:
-    # HARDWARE.md device ranges, counted by hand.
+    # FX3U device ranges (manual), counted by hand.
     expected_devices = {
         ("D", 0): 8000, ("D", 8000): 512, ("TN", 0): 512, ("CN", 0): 200, ("CN", 200): 56,
         ("M", 0): 7680, ("M", 8000): 512, ("S", 0): 4096, ("TS", 0): 512, ("CS", 0): 256,

@@ -1,7 +1,7 @@
 """Request handling on DeviceMemory: the FX3U-specific encodings and choices of docs/modbus.md.
 
-Expected PDUs are written by hand from the spec and HARDWARE.md; memory is set and checked
-through DeviceMemory's own accessors, not through the code under test.
+Expected PDUs are written by hand from the spec and the FX3U-485ADP-MB manual; memory is set
+and checked through DeviceMemory's own accessors, not through the code under test.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import pytest
 
-from protocols.modbus_server import ModbusServer, UnitIdPolicy, serve
+from protocols.modbus_server import CloseReason, ModbusServer, UnitIdPolicy, serve
 from protocols.pacing import CellRuntime, CountingCore
 
 
@@ -51,7 +51,7 @@ async def test_request_takes_effect_at_end_of_scan() -> None:
 
 async def test_reads_see_one_scan_and_arrival_order() -> None:
     core = CountingCore(first=1000, copies=10)
-    async with ModbusServer(core, port=0) as server:
+    async with ModbusServer(core, port=0, end_budget_ns=10**9) as server:
         r1, w1 = await asyncio.open_connection(*server.address)
         r2, w2 = await asyncio.open_connection(*server.address)
         core.step(41)
@@ -92,16 +92,26 @@ async def test_gateway_exception_policy_and_station() -> None:
         writer.close()
 
 
-async def test_connection_limit() -> None:
+async def test_at_the_connection_cap_the_idlest_connection_makes_room() -> None:
     core = CountingCore()
     async with ModbusServer(core, port=0, max_connections=2) as server:
-        conns = [await asyncio.open_connection(*server.address) for _ in range(3)]
-        assert await asyncio.wait_for(conns[2][0].read(1), 2) == b""  # refused: closed
-        conns[0][1].write(adu(1, "08 0000 00AA"))
+        r0, w0 = await asyncio.open_connection(*server.address)
+        r1, w1 = await asyncio.open_connection(*server.address)
+        await until(lambda: len(server.connections) == 2)
+        w1.write(adu(1, "08 0000 00AA"))  # connection 1 is active, 0 idle since it opened
         await until(lambda: server.pending_requests == 1)
         core.step(1)
-        assert await read_adu(conns[0][0]) == adu(1, "08 0000 00AA")
-        for _, w in conns:
+        assert await read_adu(r1) == adu(1, "08 0000 00AA")
+        r2, w2 = await asyncio.open_connection(*server.address)
+        assert await asyncio.wait_for(r0.read(1), 2) == b""  # the idlest was closed
+        w2.write(adu(2, "08 0000 00BB"))
+        w1.write(adu(3, "08 0000 00CC"))
+        await until(lambda: server.pending_requests == 2)
+        core.step(1)
+        assert await read_adu(r2) == adu(2, "08 0000 00BB")
+        assert await read_adu(r1) == adu(3, "08 0000 00CC")
+        assert server.stats.closed(CloseReason.RECLAIMED) == 1
+        for w in (w0, w1, w2):
             w.close()
 
 
