@@ -25,6 +25,8 @@ def whole_number(flag: str, *, low: int, high: int | None = None) -> Callable[[s
 
 
 def positive_seconds(flag: str) -> Callable[[str], float]:
+    """A duration > 0 s (finite)."""
+
     def parse(text: str) -> float:
         try:
             value = float(text)
@@ -37,8 +39,12 @@ def positive_seconds(flag: str) -> Callable[[str], float]:
     return parse
 
 
+SPEED_MIN = 0.001  # a 1 ms scan every second; below it pacing loses its exact ratio
+SPEED_MAX = 100_000.0  # beyond it paced equals free-running ("max")
+
+
 def speed_factor(text: str) -> float | None:
-    """--speed: a factor > 0, or "max" (free-running: as fast as the machine allows)."""
+    """--speed: a factor SPEED_MIN-SPEED_MAX, or "max" (free-running: as fast as possible)."""
     if text.strip().lower() in ("max", "free"):
         return None
     try:
@@ -47,9 +53,26 @@ def speed_factor(text: str) -> float | None:
         raise argparse.ArgumentTypeError(
             f"--speed {text!r}: expected a factor such as 1, 10, 0.5, or 'max'"
         ) from None
-    if not 0 < value < math.inf:
-        raise argparse.ArgumentTypeError(f"--speed {text!r}: the factor must be > 0")
+    if not SPEED_MIN <= value <= SPEED_MAX:
+        raise argparse.ArgumentTypeError(
+            f"--speed {text!r}: the factor must be {SPEED_MIN:g}-{SPEED_MAX:g} (or 'max')"
+        )
     return value
+
+
+def seconds_or_off(flag: str, *, high: float) -> Callable[[str], float | None]:
+    """A duration 0-`high` s; 0 means off (None)."""
+
+    def parse(text: str) -> float | None:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} {text!r}: not a number of seconds") from None
+        if not 0 <= value <= high:
+            raise argparse.ArgumentTypeError(f"{flag} {text!r}: must be 0 (off) to {high:g} s")
+        return value or None
+
+    return parse
 
 
 boxes = whole_number("--boxes", low=1)

@@ -1,10 +1,13 @@
 """`palletizer emulator`: the cell, paced against the wall clock, serving Modbus TCP.
 
     palletizer emulator [--config FILE] [--host H] [--port P] [--speed FACTOR|max]
-                        [--program FILE.il] [--station N]
+                        [--program FILE.il] [--station N] [--allow-from CIDR[,CIDR]]
+                        [--read-only] [--writable contract|all] [--idle-timeout S]
+                        [--max-connections N]
 
-Ctrl-C (SIGINT) or SIGTERM stops it cleanly: the listening socket closes, open connections
-are closed, and the process exits 0.
+Ctrl-C (SIGINT), SIGTERM or SIGHUP stops it cleanly: the listening socket closes, open
+connections are closed, and the process exits 0. Every flag is bounded and every input file is
+read up to MAX_INPUT_BYTES; a refusal is one line naming the flag or file, exit status 2.
 """
 
 from __future__ import annotations
@@ -12,53 +15,155 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import ipaddress
+import logging
 import signal
 import sys
 from pathlib import Path
 
 from cellspec.errors import ConfigError
-from cellspec.loader import load_cell
+from cellspec.loader import load_cell, loads_cell
 from emulator.cell import Cell
-from palletizer.args import speed_factor, whole_number
-from protocols.modbus_server import DEFAULT_HOST, DEFAULT_PORT, DEFAULT_STATION, serve
+from palletizer.args import seconds_or_off, speed_factor, whole_number
+from protocols.modbus_access import AccessPolicy, WriteScope, parse_networks
+from protocols.modbus_server import (
+    DEFAULT_HOST,
+    DEFAULT_PORT,
+    DEFAULT_STATION,
+    MAX_CONNECTIONS,
+    serve,
+)
 from protocols.pacing import CellRuntime, precise_event_loop
+
+MAX_INPUT_BYTES = 1024 * 1024  # --config and --program: 1 MiB (the shipped files are < 11 KB)
+MAX_CONNECTIONS_LIMIT = 512  # the precise event loop's select() watches at most 1024 sockets
+IDLE_TIMEOUT_MAX_S = 86_400.0
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _networks(text: str) -> tuple[ipaddress.IPv4Network | ipaddress.IPv6Network, ...]:
+    try:
+        return parse_networks(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--allow-from: {exc}") from None
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", type=Path, default=None,
-                   help="cell description TOML (default: the packaged one)")  # fmt: skip
-    p.add_argument("--program", type=Path, default=None, metavar="FILE.il",
-                   help="PLC program to load instead of the shipped palletizer.il")  # fmt: skip
+    p.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="cell description TOML (default: the packaged one; at most 1 MiB)",
+    )
+    p.add_argument(
+        "--program",
+        type=Path,
+        default=None,
+        metavar="FILE.il",
+        help="PLC program to load instead of the shipped palletizer.il (≤ 1 MiB)",
+    )
     p.add_argument("--host", default=DEFAULT_HOST, help=f"listen address (default {DEFAULT_HOST})")
-    p.add_argument("--port", type=whole_number("--port", low=0, high=65535), default=DEFAULT_PORT,
-                   help=f"Modbus TCP port (default {DEFAULT_PORT}; 0 = any free port)")  # fmt: skip
-    p.add_argument("--station", type=whole_number("--station", low=1, high=247),
-                   default=DEFAULT_STATION,
-                   help=f"Modbus station number 1-247 (default {DEFAULT_STATION})")  # fmt: skip
-    p.add_argument("--speed", type=speed_factor, default=1.0, metavar="FACTOR|max",
-                   help="virtual time per wall time (default 1); 'max' runs free")  # fmt: skip
+    p.add_argument(
+        "--port",
+        type=whole_number("--port", low=0, high=65535),
+        default=DEFAULT_PORT,
+        help=f"Modbus TCP port (default {DEFAULT_PORT}; 0 = any free port)",
+    )
+    p.add_argument(
+        "--station",
+        type=whole_number("--station", low=1, high=247),
+        default=DEFAULT_STATION,
+        help=f"Modbus station number 1-247 (default {DEFAULT_STATION})",
+    )
+    p.add_argument(
+        "--speed",
+        type=speed_factor,
+        default=1.0,
+        metavar="FACTOR|max",
+        help="virtual time per wall time, 0.001-100000 (default 1); 'max' runs free",
+    )
+    access = p.add_argument_group("access (default: any client writes any device, as the FX3U)")
+    access.add_argument(
+        "--allow-from",
+        type=_networks,
+        default=(),
+        metavar="CIDR[,CIDR]",
+        help="accept connections only from these networks",
+    )
+    access.add_argument(
+        "--read-only", action="store_true", help="refuse every write function (exception 01)"
+    )
+    access.add_argument(
+        "--writable",
+        choices=[s.value for s in WriteScope],
+        default="all",
+        help="contract: writes only to the register contract's HMI → PLC "
+        "devices, others exception 02 (default all)",
+    )
+    p.add_argument(
+        "--idle-timeout",
+        type=seconds_or_off("--idle-timeout", high=IDLE_TIMEOUT_MAX_S),
+        default=None,
+        metavar="S",
+        help="close a connection silent for S seconds (default 0 = off)",
+    )
+    p.add_argument(
+        "--max-connections",
+        type=whole_number("--max-connections", low=1, high=MAX_CONNECTIONS_LIMIT),
+        default=MAX_CONNECTIONS,
+        help=f"connection cap; at the cap the idlest connection is closed for a "
+        f"new client (default {MAX_CONNECTIONS})",
+    )
+
+
+def read_bounded(path: Path, what: str, limit_bytes: int = MAX_INPUT_BYTES) -> str:
+    """A UTF-8 text file of at most `limit_bytes`; ConfigError naming the file otherwise."""
+    try:
+        with path.open("rb") as f:
+            data = f.read(limit_bytes + 1)
+    except OSError as exc:
+        raise ConfigError(f"cannot read the {what}: {exc.strerror}", file=str(path)) from exc
+    if len(data) > limit_bytes:
+        raise ConfigError(f"the {what} is larger than {limit_bytes} bytes", file=str(path))
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"the {what} is not UTF-8 text: {exc}", file=str(path)) from exc
 
 
 def build_cell(config: Path | None, program: Path | None) -> Cell:
     """The cell from a description and (optionally) a user program; errors name the file."""
-    desc = load_cell(config)
+    if config is None:
+        desc = load_cell(None)
+    else:
+        desc = loads_cell(read_bounded(config, "cell description"), file=str(config))
     text = None
     file = "palletizer.il"
     if program is not None:
-        try:
-            text = program.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(
-                f"cannot read the program: {exc.strerror}", file=str(program)
-            ) from exc
+        text = read_bounded(program, "program")
         file = str(program)
     return Cell(desc, program=text, program_file=file)
+
+
+def access_policy(args: argparse.Namespace) -> AccessPolicy:
+    return AccessPolicy(
+        allow_from=args.allow_from, read_only=args.read_only, writable=WriteScope(args.writable)
+    )
+
+
+def _is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a name: it may resolve to anything
 
 
 async def _serve_until_signal(runtime: CellRuntime, args: argparse.Namespace) -> None:
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in STOP_SIGNALS:
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(sig, stop.set)
 
@@ -70,7 +175,8 @@ async def _serve_until_signal(runtime: CellRuntime, args: argparse.Namespace) ->
 
     task = asyncio.create_task(
         serve(runtime, host=args.host, port=args.port, station=args.station,
-              on_listening=listening),
+              access=access_policy(args), idle_timeout_s=args.idle_timeout,
+              max_connections=args.max_connections, on_listening=listening),
         name="emulator",
     )  # fmt: skip
     waiter = asyncio.create_task(stop.wait(), name="stop-signal")
@@ -86,6 +192,11 @@ async def _serve_until_signal(runtime: CellRuntime, args: argparse.Namespace) ->
 def run_emulator(args: argparse.Namespace) -> int:
     cell = build_cell(args.config, args.program)
     runtime = CellRuntime(cell, speed=args.speed)
+    if not _is_loopback(args.host) and access_policy(args).is_open:
+        print(f"palletizer emulator: warning: listening on {args.host} with no access control: "
+              "any client that reaches it may write any device (see --allow-from, --read-only, "
+              "--writable)", file=sys.stderr, flush=True)  # fmt: skip
+    logging.basicConfig(level=logging.WARNING, format="palletizer emulator: %(message)s")
     try:
         with asyncio.Runner(loop_factory=precise_event_loop) as runner:
             runner.run(_serve_until_signal(runtime, args))

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import re
+import select
+import socket
+import subprocess
+import sys
 from pathlib import Path
 
 from protocols.modbus_map import DOC_BEGIN, DOC_END, render_doc_section
@@ -21,3 +26,26 @@ def test_doc_names_every_function_code_in_the_prose() -> None:
     prose = text[: text.index(DOC_BEGIN)]
     for code in ("01", "02", "03", "04", "05", "06", "0F", "10", "16", "17", "08", "11"):
         assert f" {code}" in prose or f"{code}," in prose, code
+
+
+def test_the_python_example_serves_the_cell() -> None:
+    """The page's Python block, run as written but on a free port: the cell answers FC11 in RUN."""
+    text = DOC.read_text(encoding="utf-8")
+    (code,) = re.findall(r"```python\n(.*?)```", text, flags=re.DOTALL)
+    assert "port=5020" in code and "Cell()" in code
+    code = code.replace("port=5020", "port=0")
+    root = DOC.parents[1]
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], cwd=root, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert proc.stdout is not None
+        ready, _, _ = select.select([proc.stdout], [], [], 30)
+        assert ready, "the example did not start listening"
+        host, port = re.findall(r"'([\d.]+)', (\d+)", proc.stdout.readline())[0]
+        with socket.create_connection((host, int(port)), timeout=5) as sock:
+            sock.sendall(bytes.fromhex("0001 0000 0002 01 11"))
+            assert sock.recv(64) == bytes.fromhex("0001 0000 0005 01 11 02 F3 FF")  # RUN
+    finally:
+        proc.kill()
+        proc.communicate()
