@@ -31,6 +31,7 @@ from protocols.modbus_server import (
     DEFAULT_PORT,
     DEFAULT_STATION,
     MAX_CONNECTIONS,
+    ServerStats,
     serve,
 )
 from protocols.pacing import CellRuntime, precise_event_loop
@@ -173,10 +174,19 @@ async def _serve_until_signal(runtime: CellRuntime, args: argparse.Namespace) ->
         print(f"palletizer emulator: Modbus TCP on {address[0]}:{address[1]}, speed {speed}, "
               f"scan {scan_ms:g} ms (Ctrl-C stops)", flush=True)  # fmt: skip
 
+    def stopped(stats: ServerStats) -> None:
+        late_ms = runtime.stats.max_late_ns / 1e6
+        print(f"palletizer emulator: served {stats.requests_served} Modbus requests, "
+              f"longest END service {stats.max_end_ns / 1e6:.3f} ms "
+              f"({stats.max_end_cpu_ns / 1e6:.3f} ms CPU), "
+              f"{stats.ends_cut_by_budget} ENDs left work for the next scan, "
+              f"scans late by up to {late_ms:.3f} ms", flush=True)  # fmt: skip
+
     task = asyncio.create_task(
         serve(runtime, host=args.host, port=args.port, station=args.station,
               access=access_policy(args), idle_timeout_s=args.idle_timeout,
-              max_connections=args.max_connections, on_listening=listening),
+              max_connections=args.max_connections, on_listening=listening,
+              on_stopped=stopped),
         name="emulator",
     )  # fmt: skip
     waiter = asyncio.create_task(stop.wait(), name="stop-signal")

@@ -54,22 +54,23 @@ class MbapDecoder:
 
     def __init__(self) -> None:
         self._buffer = bytearray()
+        self._at = 0  # first byte not yet returned (the buffer is compacted lazily)
         self._start = 0  # offset of the buffer's first byte in the stream
         self._error: FramingError | None = None
 
     @property
     def buffered(self) -> int:
         """Bytes held: complete frames not yet returned plus an incomplete ADU."""
-        return len(self._buffer)
+        return len(self._buffer) - self._at
 
     @property
     def has_frame(self) -> bool:
         """True if a complete frame waits in the buffer (one more feed would return it)."""
-        buf = self._buffer
-        if self._error is not None or len(buf) < HEADER_SIZE:
+        buf, at = self._buffer, self._at
+        if self._error is not None or len(buf) - at < HEADER_SIZE:
             return False
-        length = (buf[4] << 8) | buf[5]
-        return not MIN_LENGTH <= length <= MAX_LENGTH or len(buf) >= 6 + length
+        length = (buf[at + 4] << 8) | buf[at + 5]
+        return not MIN_LENGTH <= length <= MAX_LENGTH or len(buf) - at >= 6 + length
 
     @property
     def error(self) -> FramingError | None:
@@ -80,25 +81,28 @@ class MbapDecoder:
         if self._error is not None:
             return self._error
         buf = self._buffer
-        buf += data
+        if data:
+            buf += data
         frames: list[Frame] = []
-        consumed = 0
+        at = self._at
         unpack = HEADER.unpack_from
-        while len(buf) - consumed >= HEADER_SIZE and (limit is None or len(frames) < limit):
-            tid, pid, length, unit = unpack(buf, consumed)
+        while len(buf) - at >= HEADER_SIZE and (limit is None or len(frames) < limit):
+            tid, pid, length, unit = unpack(buf, at)
             if not MIN_LENGTH <= length <= MAX_LENGTH:
                 self._error = FramingError(
-                    f"MBAP length {length} outside {MIN_LENGTH}-{MAX_LENGTH}",
-                    self._start + consumed,
+                    f"MBAP length {length} outside {MIN_LENGTH}-{MAX_LENGTH}", self._start + at
                 )
                 buf.clear()
+                self._at = 0
                 return frames or self._error  # frames before the error first; then the error
-            end = consumed + 6 + length
+            end = at + 6 + length
             if len(buf) < end:
                 break  # the rest of this ADU is still on its way
-            frames.append(Frame(tid, pid, unit, bytes(buf[consumed + HEADER_SIZE : end])))
-            consumed = end
-        if consumed:
-            del buf[:consumed]
-            self._start += consumed
+            frames.append(Frame(tid, pid, unit, bytes(buf[at + HEADER_SIZE : end])))
+            at = end
+        if at and (at == len(buf) or 2 * at >= len(buf)):  # compact when half is consumed
+            del buf[:at]
+            self._start += at
+            at = 0
+        self._at = at
         return frames

@@ -51,6 +51,8 @@ MAX_CONNECTIONS = 64  # R (ours)
 MAX_PENDING_PER_CONNECTION = 64  # R (ours): requests queued per connection; the rest wait unread
 OUTPUT_HIGH_WATER = 64 * 1024  # R (ours): reply bytes buffered per connection before it pauses
 END_BUDGET_FRACTION = 0.2  # R (ours): END service may use 20 % of the scan period (wall time)
+BACKLOG_QUANTUM = 8  # R (ours): requests per turn for a backlogged connection (fresh ones: 1)
+SEND_NS_ESTIMATE = 10_000  # first estimate of sending one connection's replies (then measured)
 KEEPALIVE_IDLE_S = 60  # R (ours): TCP keep-alive probes after 60 s of silence,
 KEEPALIVE_INTERVAL_S = 10  # every 10 s,
 KEEPALIVE_COUNT = 3  # 3 unanswered probes close the connection (~90 s for a vanished peer)
@@ -86,7 +88,8 @@ class ServerStats:
     requests_dropped: int = 0  # queued by connections that closed before END
     closes: dict[CloseReason, int] | None = None
     ends_cut_by_budget: int = 0  # ENDs that left work for the next scan
-    max_end_ns: int = 0  # longest END service, wall time
+    max_end_ns: int = 0  # longest END service, wall time (includes time the OS ran others)
+    max_end_cpu_ns: int = 0  # longest END service, this thread's CPU time
 
     def count_close(self, reason: CloseReason) -> None:
         if self.closes is None:
@@ -223,6 +226,7 @@ class ModbusServer:
         self._fresh: deque[_Connection] = deque()  # had nothing queued: served first
         self._backlog: deque[_Connection] = deque()  # still have work after their turn
         self._pending = 0
+        self._send_ns_per_connection = SEND_NS_ESTIMATE
         self._server: asyncio.Server | None = None
         self._sweeper: asyncio.TimerHandle | None = None
 
@@ -342,40 +346,56 @@ class ModbusServer:
             self._fresh.append(conn)
 
     def service_requests(self) -> None:
-        """END service: serve queued requests round robin within the budget, send replies."""
+        """END service: serve queued requests round robin within the budget, send replies.
+
+        The budget covers the whole service: requests, closes (logged) and sending the replies,
+        whose cost per connection is estimated from the previous ENDs."""
         fresh, backlog = self._fresh, self._backlog
         if not fresh and not backlog:
             return
         clock = time.perf_counter_ns
+        start_cpu_ns = time.thread_time_ns()
         start_ns = clock()
         deadline_ns = start_ns + self.end_budget_ns
         memory, running, access = self.core.memory, self.core.running, self.access
         accepted = self.accepted_units
         touched: list[_Connection] = []
+        send_ns = self._send_ns_per_connection
         served = 0
-        while fresh or backlog:
+        worked = False  # a request served or a connection closed
+        while (fresh or backlog) and not (
+            worked and clock() + len(touched) * send_ns >= deadline_ns
+        ):
+            turn = 1 if fresh else BACKLOG_QUANTUM
             conn = fresh.popleft() if fresh else backlog.popleft()
             conn.queued = False
+            if conn.transport is not None and conn.transport.is_closing():
+                conn.close(CloseReason.LOST)  # a write failed (peer gone): drop its work now
+                worked = True
             if conn.transport is None or conn.write_paused or not conn.queue:
                 continue  # closed (work dropped), or parked until resume_writing
-            tid, unit, pdu = conn.queue.popleft()
-            if unit in accepted:
-                reply = handle_pdu(pdu, memory, running=running, access=access)
-            else:
-                reply = exception_pdu(pdu[0] if pdu else 0, GATEWAY_TARGET_FAILED)
             if not conn.out:
                 touched.append(conn)
-            conn.out += encode(tid, unit, reply)
-            served += 1
-            if conn.queue:
+            queue, out = conn.queue, conn.out
+            for _ in range(min(turn, len(queue))):
+                tid, unit, pdu = queue.popleft()
+                if unit in accepted:
+                    reply = handle_pdu(pdu, memory, running=running, access=access)
+                else:
+                    reply = exception_pdu(pdu[0] if pdu else 0, GATEWAY_TARGET_FAILED)
+                out += encode(tid, unit, reply)
+                served += 1
+                worked = True
+                if clock() + len(touched) * send_ns >= deadline_ns:
+                    break
+            if queue:
                 conn.queued = True
                 backlog.append(conn)
-            if clock() >= deadline_ns:
-                break
         self._pending -= served
         self.stats.requests_served += served
         if fresh or backlog:
             self.stats.ends_cut_by_budget += 1
+        send_start_ns = clock()
         now_ns = time.monotonic_ns()
         for conn in touched:
             transport = conn.transport
@@ -383,9 +403,15 @@ class ModbusServer:
                 conn.last_active_ns = now_ns
                 transport.write(conn.out)  # may call pause_writing
             conn.out.clear()
-            if conn.transport is not None:
-                conn.pull()  # room in the queue: take buffered frames, resume reading
-        self.stats.max_end_ns = max(self.stats.max_end_ns, clock() - start_ns)
+            if conn.transport is not None and 2 * len(conn.queue) <= self.max_pending:
+                conn.pull()  # half the queue free: take buffered frames, resume reading
+        end_ns = clock()
+        if touched:  # running mean over about 8 ENDs
+            measured = (end_ns - send_start_ns) // len(touched)
+            self._send_ns_per_connection += (measured - send_ns) // 8
+        stats = self.stats
+        stats.max_end_ns = max(stats.max_end_ns, end_ns - start_ns)
+        stats.max_end_cpu_ns = max(stats.max_end_cpu_ns, time.thread_time_ns() - start_cpu_ns)
 
 
 def _keepalive(sock: socket.socket) -> None:
@@ -406,20 +432,26 @@ async def serve(
     runtime: CellRuntime,
     *,
     on_listening: Callable[[tuple[str, int]], None] | None = None,
+    on_stopped: Callable[[ServerStats], None] | None = None,
     **server_options: Any,
 ) -> None:
     """Run the core and its Modbus TCP face until cancelled (Ctrl-C under asyncio.run).
 
     `server_options` are ModbusServer's keyword arguments (host, port, station, access,
     idle_timeout_s, ...). Paced, the END budget is 20 % of the scan's wall time (scan period /
-    speed). on_listening is called with the bound (host, port) once the socket listens.
+    speed). on_listening is called with the bound (host, port) once the socket listens,
+    on_stopped with the server's statistics when it has stopped.
     """
     if runtime.speed is not None and "end_budget_ns" not in server_options:
         wall_scan_ns = runtime.core.scan_period_ns / runtime.speed
         server_options["end_budget_ns"] = round(wall_scan_ns * END_BUDGET_FRACTION)
     server = ModbusServer(runtime.core, **server_options)
-    async with server, asyncio.TaskGroup() as tasks:
-        if on_listening is not None:
-            on_listening(server.address)
-        tasks.create_task(runtime.run(), name="cell-runtime")
-        tasks.create_task(server.serve_forever(), name="modbus-server")
+    try:
+        async with server, asyncio.TaskGroup() as tasks:
+            if on_listening is not None:
+                on_listening(server.address)
+            tasks.create_task(runtime.run(), name="cell-runtime")
+            tasks.create_task(server.serve_forever(), name="modbus-server")
+    finally:
+        if on_stopped is not None:
+            on_stopped(server.stats)
