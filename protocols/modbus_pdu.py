@@ -18,6 +18,7 @@ from array import array
 
 from emulator.plc.devices import C32_FIRST, DeviceMemory, to_s32
 from protocols.modbus_access import OPEN, AccessPolicy
+from protocols.modbus_diag import DIAGNOSTIC_REGISTER, EXCEPTION_STATUS_FIRST_M, Diagnostics
 from protocols.modbus_map import (
     FC17_MAX_WRITE,
     FUNCTIONS,
@@ -54,9 +55,17 @@ def exception_pdu(function: int, code: int) -> bytes:
 
 
 def handle_pdu(
-    pdu: bytes, memory: DeviceMemory, *, running: bool, access: AccessPolicy = OPEN
+    pdu: bytes,
+    memory: DeviceMemory,
+    *,
+    running: bool,
+    access: AccessPolicy = OPEN,
+    diag: Diagnostics | None = None,
 ) -> bytes:
-    """Apply one request to memory and return the response PDU (never raises)."""
+    """Apply one request to memory and return the response PDU (never raises).
+
+    `diag` holds the server's counters for FC08/0B/0C (a fresh one when None); listen-only
+    mode and the event log are kept by `Diagnostics.serve`, around this function."""
     if not pdu:
         return exception_pdu(0, ILLEGAL_DATA_VALUE)
     function = pdu[0]
@@ -67,7 +76,7 @@ def handle_pdu(
     if refused is not None:
         return exception_pdu(function, refused)
     try:
-        return handler(pdu, memory, running, access)
+        return handler(pdu, memory, running, access, diag if diag is not None else Diagnostics())
     except RequestRefused as exc:
         return exception_pdu(function, exc.code)
     except Exception:  # the spec's "server device failure": answer 04, keep serving
@@ -208,7 +217,9 @@ _READ_TABLES = {
 }
 
 
-def _fc_read(pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy) -> bytes:
+def _fc_read(
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy, diag: Diagnostics
+) -> bytes:
     """FC 01/02 (bits) and 03/04 (registers): spec 6.1-6.4, same request layout."""
     _need_length(pdu, 5)
     start, quantity = _u16(pdu, 1), _u16(pdu, 3)
@@ -218,7 +229,9 @@ def _fc_read(pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPoli
     return bytes((pdu[0], len(data))) + data
 
 
-def _fc_write_coil(pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy) -> bytes:
+def _fc_write_coil(
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy, diag: Diagnostics
+) -> bytes:
     _need_length(pdu, 5)
     value = _u16(pdu, 3)
     if value not in (0x0000, 0xFF00):  # spec 6.5: any other value is illegal (03)
@@ -229,7 +242,7 @@ def _fc_write_coil(pdu: bytes, memory: DeviceMemory, running: bool, access: Acce
 
 
 def _fc_write_register(
-    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy, diag: Diagnostics
 ) -> bytes:
     _need_length(pdu, 5)
     segs = _segments(Table.HOLDING_REGISTERS, _u16(pdu, 1), 1, write=access)
@@ -244,7 +257,7 @@ _WRITE_TABLES = {  # (table, writer, bits per item: byte count is quantity × bi
 
 
 def _fc_write_multiple(
-    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy, diag: Diagnostics
 ) -> bytes:
     """FC 0F (coils) and 10 (registers): spec 6.11-6.12, same request layout; the reply
     echoes start address and quantity."""
@@ -259,22 +272,86 @@ def _fc_write_multiple(
     return bytes(pdu[:5])
 
 
-def _fc_diagnostics(pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy) -> bytes:
+_DIAG_SUBS = frozenset((0x00, 0x01, 0x02, 0x03, 0x04, *range(0x0A, 0x13)))  # manual (M)
+
+
+def _fc_diagnostics(
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy, diag: Diagnostics
+) -> bytes:
+    """FC08 (spec 6.8): the sub-functions of the FX3U-485ADP-MB; others answer 01."""
     if len(pdu) < 3:
         raise RequestRefused(ILLEGAL_DATA_VALUE)
-    if _u16(pdu, 1) != 0x0000:  # only "return query data"; spec: unsupported sub-function 01
+    sub = _u16(pdu, 1)
+    if sub not in _DIAG_SUBS:
         raise RequestRefused(ILLEGAL_FUNCTION)
-    return bytes(pdu)
+    if sub == 0x00:  # return query data: any data, echoed
+        return bytes(pdu)
+    _need_length(pdu, 5)
+    data = _u16(pdu, 3)
+    if sub == 0x01:  # restart communications (Diagnostics.serve restarts after the reply)
+        if data not in (0x0000, 0xFF00):
+            raise RequestRefused(ILLEGAL_DATA_VALUE)
+        return bytes(pdu)
+    if sub == 0x03:  # change ASCII input delimiter: CHAR 00
+        if pdu[4] != 0:
+            raise RequestRefused(ILLEGAL_DATA_VALUE)
+        diag.ascii_delimiter = pdu[3]
+        return bytes(pdu)
+    if data != 0x0000:
+        raise RequestRefused(ILLEGAL_DATA_VALUE)
+    if sub == 0x04:  # listen-only (the server never answers it: Diagnostics.serve)
+        diag.listen_only = True
+        return bytes(pdu)
+    if sub == 0x02:
+        return bytes(pdu[:3]) + DIAGNOSTIC_REGISTER.to_bytes(2, "big")
+    if sub == 0x0A:
+        diag.clear_counters()
+        return bytes(pdu)
+    value = diag.counter(sub)
+    assert value is not None
+    return bytes(pdu[:3]) + value.to_bytes(2, "big")
+
+
+def _fc_read_exception_status(
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy, diag: Diagnostics
+) -> bytes:
+    """FC07 (spec 6.7): eight status bits, here the error flags M8060-M8067 (R)."""
+    _need_length(pdu, 1)
+    m = memory.m
+    status = sum(m[EXCEPTION_STATUS_FIRST_M + n] << n for n in range(8))
+    return bytes((0x07, status))
+
+
+def _fc_event_counter(
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy, diag: Diagnostics
+) -> bytes:
+    """FC0B (spec 6.9): status 0000 (never busy), then the event count."""
+    _need_length(pdu, 1)
+    return b"\x0b\x00\x00" + diag.event_count.to_bytes(2, "big")
+
+
+def _fc_event_log(
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy, diag: Diagnostics
+) -> bytes:
+    """FC0C (spec 6.10): status, event count, message count, events most recent first."""
+    _need_length(pdu, 1)
+    events = bytes(diag.events)
+    head = bytes((0x0C, 6 + len(events), 0, 0))
+    return (
+        head + diag.event_count.to_bytes(2, "big") + diag.bus_messages.to_bytes(2, "big") + events
+    )
 
 
 def _fc_report_slave_id(
-    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy, diag: Diagnostics
 ) -> bytes:
     _need_length(pdu, 1)
     return bytes((0x11, 2, SLAVE_ID, 0xFF if running else 0x00))
 
 
-def _fc_mask_write(pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy) -> bytes:
+def _fc_mask_write(
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy, diag: Diagnostics
+) -> bytes:
     _need_length(pdu, 7)
     segs = _segments(Table.HOLDING_REGISTERS, _u16(pdu, 1), 1, write=access)
     and_mask, or_mask = _u16(pdu, 3), _u16(pdu, 5)
@@ -285,7 +362,9 @@ def _fc_mask_write(pdu: bytes, memory: DeviceMemory, running: bool, access: Acce
     return bytes(pdu)
 
 
-def _fc_read_write(pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy) -> bytes:
+def _fc_read_write(
+    pdu: bytes, memory: DeviceMemory, running: bool, access: AccessPolicy, diag: Diagnostics
+) -> bytes:
     if len(pdu) < 10:
         raise RequestRefused(ILLEGAL_DATA_VALUE)
     read_start, read_qty = _u16(pdu, 1), _u16(pdu, 3)
@@ -308,7 +387,10 @@ _HANDLERS = {
     0x04: _fc_read,
     0x05: _fc_write_coil,
     0x06: _fc_write_register,
+    0x07: _fc_read_exception_status,
     0x08: _fc_diagnostics,
+    0x0B: _fc_event_counter,
+    0x0C: _fc_event_log,
     0x0F: _fc_write_multiple,
     0x10: _fc_write_multiple,
     0x11: _fc_report_slave_id,

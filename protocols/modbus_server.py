@@ -4,18 +4,19 @@ Each connection feeds its bytes to a pure `MbapDecoder` (protocols/mbap.py) and 
 `max_pending` requests; the decoder keeps the rest of the stream and the socket stops being
 read until END makes room, so the cap holds while parsing. The core calls
 `ModbusServer.service_requests` at the END of every scan; it serves the connections round
-robin (connections that had nothing queued first, then the backlogged ones, one request
-each per turn), applying each request to device memory and queueing the reply, and stops when
-it has used its budget (`end_budget_ns`, by default 20 % of the scan period in wall time; at
-least one request per END). Between ENDs nothing touches memory, so every read sees one whole
-scan.
+robin (those that had nothing queued first, one request each; then the backlogged ones, up to
+BACKLOG_QUANTUM each per turn), applying each request to device memory, and stops when it has
+used its budget (`end_budget_ns`, by default 20 % of the scan period in wall time, sending the
+replies included; at least one request per END). Between ENDs nothing touches memory, so
+every read sees one whole scan.
 
-Resources are bounded per connection: replies wait in the transport only up to
-`output_high_water` bytes; past it (`pause_writing`) the connection is neither served nor read
-until its client takes its replies. Work queued by a connection that closes is dropped. At the
-connection cap a new client is admitted by closing the connection idle longest (Modbus TCP
-implementation guide v1.0b, 4.2.1); TCP keep-alive finds vanished peers; an optional idle
-timeout closes silent ones. Every close is logged with its reason.
+Resources are bounded per connection (protocols/modbus_connection.py): replies wait in the
+transport only up to `output_high_water` bytes; past it (`pause_writing`) the connection is
+neither served nor read until its client takes its replies. Work queued by a connection that
+closes is dropped. At the connection cap a new client is admitted by closing the connection
+idle longest (the Modbus TCP implementation guide's advice on connection management); TCP
+keep-alive finds vanished peers; an optional idle timeout closes silent ones. Every close is
+logged with its reason.
 
 MBAP (guide v1.0b): transaction id echoed; protocol id ≠ 0 → dropped without a reply; a length
 field outside 2-254 closes the connection; an ADU left incomplete for `frame_timeout_s` closes
@@ -27,19 +28,33 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import enum
+import functools
 import logging
-import socket
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 from types import TracebackType
 from typing import Any
 
-from protocols.mbap import Frame, MbapDecoder, encode
+from protocols.mbap import Frame, encode
 from protocols.modbus_access import OPEN, AccessPolicy
+from protocols.modbus_connection import CloseReason, Connection, ServerStats, set_keepalive
+from protocols.modbus_diag import Diagnostics
 from protocols.modbus_pdu import exception_pdu, handle_pdu
 from protocols.pacing import CellRuntime, Scannable
+
+__all__ = [
+    "DEFAULT_HOST",
+    "DEFAULT_PORT",
+    "DEFAULT_STATION",
+    "END_BUDGET_FRACTION",
+    "MAX_CONNECTIONS",
+    "CloseReason",
+    "ModbusServer",
+    "ServerStats",
+    "UnitIdPolicy",
+    "serve",
+]
 
 log = logging.getLogger(__name__)
 
@@ -53,9 +68,6 @@ OUTPUT_HIGH_WATER = 64 * 1024  # R (ours): reply bytes buffered per connection b
 END_BUDGET_FRACTION = 0.2  # R (ours): END service may use 20 % of the scan period (wall time)
 BACKLOG_QUANTUM = 8  # R (ours): requests per turn for a backlogged connection (fresh ones: 1)
 SEND_NS_ESTIMATE = 10_000  # first estimate of sending one connection's replies (then measured)
-KEEPALIVE_IDLE_S = 60  # R (ours): TCP keep-alive probes after 60 s of silence,
-KEEPALIVE_INTERVAL_S = 10  # every 10 s,
-KEEPALIVE_COUNT = 3  # 3 unanswered probes close the connection (~90 s for a vanished peer)
 GATEWAY_TARGET_FAILED = 0x0B  # spec v1.1b3 exception 0B
 
 
@@ -64,124 +76,6 @@ class UnitIdPolicy(enum.Enum):
 
     IGNORE = "ignore"  # no reply: a serial FX3U station stays silent when not addressed
     GATEWAY_EXCEPTION = "exception-0B"  # reply exception 0B (gateway target failed)
-
-
-class CloseReason(enum.Enum):
-    """Why a connection was closed (logged with each close)."""
-
-    PEER = "closed by the client"
-    LOST = "connection lost (reset, or keep-alive probes unanswered)"
-    FRAMING = "MBAP framing error"
-    INCOMPLETE = "ADU left incomplete"
-    IDLE = "idle timeout"
-    RECLAIMED = "slot reclaimed for a new client (connection cap, idle longest)"
-    NOT_ALLOWED = "peer not in --allow-from"
-    SHUTDOWN = "server shutting down"
-
-
-@dataclass(slots=True)
-class ServerStats:
-    """What the server did, for tests, benchmarks and logs."""
-
-    accepted: int = 0
-    requests_served: int = 0
-    requests_dropped: int = 0  # queued by connections that closed before END
-    closes: dict[CloseReason, int] | None = None
-    ends_cut_by_budget: int = 0  # ENDs that left work for the next scan
-    max_end_ns: int = 0  # longest END service, wall time (includes time the OS ran others)
-    max_end_cpu_ns: int = 0  # longest END service, this thread's CPU time
-
-    def count_close(self, reason: CloseReason) -> None:
-        if self.closes is None:
-            self.closes = {}
-        self.closes[reason] = self.closes.get(reason, 0) + 1
-
-    def closed(self, reason: CloseReason) -> int:
-        return (self.closes or {}).get(reason, 0)
-
-
-class _Connection(asyncio.Protocol):
-    """One client: its decoder, its request queue, its flow-control state."""
-
-    def __init__(self, server: ModbusServer) -> None:
-        self.server = server
-        self.decoder = MbapDecoder()
-        self.queue: deque[tuple[int, int, bytes]] = deque()  # (transaction id, unit id, PDU)
-        self.out = bytearray()  # replies of the current END
-        self.transport: asyncio.Transport | None = None
-        self.peer = "?"
-        self.reading = True
-        self.write_paused = False
-        self.queued = False  # in the server's fresh or backlog ring
-        self.last_active_ns = time.monotonic_ns()
-        self.timer: asyncio.TimerHandle | None = None
-
-    def connection_made(self, transport: asyncio.BaseTransport) -> None:
-        assert isinstance(transport, asyncio.Transport)
-        self.transport = transport
-        peer = transport.get_extra_info("peername")
-        self.peer = f"{peer[0]}:{peer[1]}" if peer else "?"
-        self.server._admit(self, str(peer[0]) if peer else "")
-
-    def connection_lost(self, exc: Exception | None) -> None:
-        if self.transport is not None:  # not closed by us: by the client, or lost
-            self.server._forget(self, CloseReason.LOST if exc else CloseReason.PEER)
-        self.transport = None
-
-    def data_received(self, data: bytes) -> None:
-        self.last_active_ns = time.monotonic_ns()
-        self.pull(data)
-
-    def pull(self, data: bytes = b"") -> None:
-        """Queue frames from `data` and the decoder's buffer up to the cap; pause or resume."""
-        server = self.server
-        frames = self.decoder.feed(data, limit=server.max_pending - len(self.queue))
-        if not isinstance(frames, list) or self.decoder.error is not None:
-            error = self.decoder.error
-            log.warning("Modbus %s: %s", self.peer, error.reason if error else "framing error")
-            self.close(CloseReason.FRAMING)
-            return
-        if frames:
-            server._enqueue(self, frames)
-            if self.timer is not None:
-                self.timer.cancel()
-                self.timer = None
-        transport = self.transport
-        if transport is None:
-            return
-        want = not self.write_paused and not self.decoder.has_frame
-        want = want and len(self.queue) < server.max_pending
-        if want != self.reading:
-            self.reading = want
-            (transport.resume_reading if want else transport.pause_reading)()
-        if want and self.decoder.buffered and self.timer is None:
-            loop = asyncio.get_running_loop()
-            self.timer = loop.call_later(server.frame_timeout_s, self._frame_timed_out)
-        elif not want and self.timer is not None:
-            self.timer.cancel()
-            self.timer = None
-
-    def pause_writing(self) -> None:
-        self.write_paused = True  # the client is not taking its replies: stop serving it
-        self.pull()
-
-    def resume_writing(self) -> None:
-        self.write_paused = False
-        self.last_active_ns = time.monotonic_ns()
-        self.server._requeue(self)
-        self.pull()
-
-    def _frame_timed_out(self) -> None:
-        self.timer = None
-        if self.decoder.buffered and not self.decoder.has_frame:
-            self.close(CloseReason.INCOMPLETE)
-
-    def close(self, reason: CloseReason) -> None:
-        """Close with a logged reason; queued work is dropped."""
-        if self.transport is not None:
-            self.server._forget(self, reason)
-            self.transport.close()
-            self.transport = None
 
 
 class ModbusServer:
@@ -221,10 +115,11 @@ class ModbusServer:
         if end_budget_ns is None:
             end_budget_ns = round(core.scan_period_ns * END_BUDGET_FRACTION)
         self.end_budget_ns = end_budget_ns
-        self.connections: set[_Connection] = set()
+        self.connections: set[Connection] = set()
         self.stats = ServerStats()
-        self._fresh: deque[_Connection] = deque()  # had nothing queued: served first
-        self._backlog: deque[_Connection] = deque()  # still have work after their turn
+        self.diagnostics = Diagnostics()  # one "port": FC08/0B/0C counters, listen-only mode
+        self._fresh: deque[Connection] = deque()  # had nothing queued: served first
+        self._backlog: deque[Connection] = deque()  # still have work after their turn
         self._pending = 0
         self._send_ns_per_connection = SEND_NS_ESTIMATE
         self._server: asyncio.Server | None = None
@@ -250,7 +145,7 @@ class ModbusServer:
     async def __aenter__(self) -> ModbusServer:
         loop = asyncio.get_running_loop()
         self._server = await loop.create_server(
-            lambda: _Connection(self), self.host, self.port, reuse_address=True
+            lambda: Connection(self), self.host, self.port, reuse_address=True
         )
         self.core.end_services.append(self.service_requests)
         if self.idle_timeout_s is not None:
@@ -281,7 +176,8 @@ class ModbusServer:
 
     # ---- connections ----
 
-    def _admit(self, conn: _Connection, host: str) -> None:
+    def admit(self, conn: Connection, host: str) -> None:
+        """Admit an accepted connection (access policy, connection cap: close the idlest)."""
         transport = conn.transport
         assert transport is not None
         if not self.access.admits(host):
@@ -298,11 +194,14 @@ class ModbusServer:
         transport.set_write_buffer_limits(high=self.output_high_water)
         sock = transport.get_extra_info("socket")
         if sock is not None:
-            _keepalive(sock)
+            set_keepalive(sock)
 
-    def _forget(self, conn: _Connection, reason: CloseReason) -> None:
+    def forget(self, conn: Connection, reason: CloseReason) -> None:
+        """Drop a closing connection and its queued work; log the reason."""
         self.connections.discard(conn)
         self.stats.count_close(reason)
+        if reason is CloseReason.FRAMING:
+            self.diagnostics.saw_framing_error()
         self.stats.requests_dropped += len(conn.queue)
         self._pending -= len(conn.queue)
         conn.queue.clear()
@@ -328,19 +227,24 @@ class ModbusServer:
 
     # ---- requests ----
 
-    def _enqueue(self, conn: _Connection, frames: list[Frame]) -> None:
+    def enqueue(self, conn: Connection, frames: list[Frame]) -> None:
+        """Queue a connection's frames (protocol id ≠ 0 and, by policy, other units dropped)."""
         accepted = self.accepted_units
         ignore = self.unit_policy is UnitIdPolicy.IGNORE
         before = len(conn.queue)
+        diag = self.diagnostics
         for f in frames:
+            if f.protocol_id == 0:
+                diag.saw_bus_message()
             if f.protocol_id != 0 or (ignore and f.unit_id not in accepted):
                 continue  # guide 3.1.3: not Modbus; a station not addressed stays silent
             conn.queue.append((f.transaction_id, f.unit_id, f.pdu))
         self._pending += len(conn.queue) - before
         if before == 0:
-            self._requeue(conn)
+            self.requeue(conn)
 
-    def _requeue(self, conn: _Connection) -> None:
+    def requeue(self, conn: Connection) -> None:
+        """Put a connection with queued work in line for the next END."""
         if conn.queue and not conn.queued and not conn.write_paused:
             conn.queued = True
             self._fresh.append(conn)
@@ -358,8 +262,12 @@ class ModbusServer:
         start_ns = clock()
         deadline_ns = start_ns + self.end_budget_ns
         memory, running, access = self.core.memory, self.core.running, self.access
+        diag = self.diagnostics
+        run = functools.partial(
+            handle_pdu, memory=memory, running=running, access=access, diag=diag
+        )
         accepted = self.accepted_units
-        touched: list[_Connection] = []
+        touched: list[Connection] = []
         send_ns = self._send_ns_per_connection
         served = 0
         worked = False  # a request served or a connection closed
@@ -374,16 +282,18 @@ class ModbusServer:
                 worked = True
             if conn.transport is None or conn.write_paused or not conn.queue:
                 continue  # closed (work dropped), or parked until resume_writing
-            if not conn.out:
+            if not conn.flushing:
+                conn.flushing = True
                 touched.append(conn)
             queue, out = conn.queue, conn.out
             for _ in range(min(turn, len(queue))):
                 tid, unit, pdu = queue.popleft()
                 if unit in accepted:
-                    reply = handle_pdu(pdu, memory, running=running, access=access)
+                    reply = diag.serve(pdu, unit, run)  # None: listen-only, no reply
                 else:
                     reply = exception_pdu(pdu[0] if pdu else 0, GATEWAY_TARGET_FAILED)
-                out += encode(tid, unit, reply)
+                if reply is not None:
+                    out += encode(tid, unit, reply)
                 served += 1
                 worked = True
                 if clock() + len(touched) * send_ns >= deadline_ns:
@@ -399,7 +309,8 @@ class ModbusServer:
         now_ns = time.monotonic_ns()
         for conn in touched:
             transport = conn.transport
-            if transport is not None:
+            conn.flushing = False
+            if transport is not None and conn.out:
                 conn.last_active_ns = now_ns
                 transport.write(conn.out)  # may call pause_writing
             conn.out.clear()
@@ -412,20 +323,6 @@ class ModbusServer:
         stats = self.stats
         stats.max_end_ns = max(stats.max_end_ns, end_ns - start_ns)
         stats.max_end_cpu_ns = max(stats.max_end_cpu_ns, time.thread_time_ns() - start_cpu_ns)
-
-
-def _keepalive(sock: socket.socket) -> None:
-    """TCP keep-alive on an accepted socket (Linux option names; others keep the OS defaults)."""
-    with contextlib.suppress(OSError):
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_KEEPALIVE, 1)
-        for name, value in (
-            ("TCP_KEEPIDLE", KEEPALIVE_IDLE_S),
-            ("TCP_KEEPINTVL", KEEPALIVE_INTERVAL_S),
-            ("TCP_KEEPCNT", KEEPALIVE_COUNT),
-        ):
-            option = getattr(socket, name, None)
-            if option is not None:
-                sock.setsockopt(socket.IPPROTO_TCP, option, value)
 
 
 async def serve(

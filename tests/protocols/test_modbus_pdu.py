@@ -85,14 +85,17 @@ def test_report_slave_id_follows_the_run_flag() -> None:
 
 def test_diagnostics_other_sub_functions() -> None:
     mem = DeviceMemory()
-    assert run(mem, "08 0001 0000") == "88 01"
+    assert run(mem, "08 0005 0000") == "88 01"  # not in the FX3U-485ADP-MB's list
+    assert run(mem, "08 0014 0000") == "88 01"
     assert run(mem, "08 00") == "88 03"
 
 
-def test_functions_outside_the_issue_list() -> None:
+def test_functions_outside_the_fx3u_list() -> None:
     mem = DeviceMemory()
-    for fc in (0x07, 0x0B, 0x0C, 0x14, 0x15, 0x18, 0x2B, 0x80, 0x83):
+    for fc in (0x14, 0x15, 0x18, 0x2B, 0x80, 0x83):
         assert run(mem, f"{fc:02X} 0000 0001") == f"{(fc & 0x7F) | 0x80:02X} 01"
+    for fc in (0x07, 0x0B, 0x0C):  # served: a request with data has the wrong length (03)
+        assert run(mem, f"{fc:02X} 0000 0001") == f"{fc | 0x80:02X} 03"
 
 
 def test_refused_requests_write_nothing() -> None:
