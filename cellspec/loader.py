@@ -192,8 +192,9 @@ def _read_motion(t: Table) -> Motion:
 # The emulator's own sections: passed through unread here (emulator.cell.config reads and
 # validates them when a Cell is built), so that the HMI side never loads a device model.
 EMULATOR_SECTIONS = ("plc", "io", "drives", "switches", "start", "gripper")
-# Bound on a cell file (a real one is ~4 KiB): /dev/zero or a wrong file is refused, not read.
-MAX_CELL_FILE_BYTES = 1 << 20
+# Bound on an input file (a cell file is ~4 KiB, the shipped program ~11 KiB): /dev/zero or a
+# wrong file is refused, not read.
+MAX_INPUT_BYTES = 1 << 20
 
 
 def _build(root: Table, source: str) -> CellDescription:
@@ -252,20 +253,21 @@ def loads_cell(
     return _build(Table(data, file=file, prefix=""), file)
 
 
-def read_cell_text(path: str | Path) -> str:
-    """A cell file's text, bounded (`MAX_CELL_FILE_BYTES`); errors name the file."""
+def read_text_file(path: str | Path, *, what: str, limit_bytes: int = MAX_INPUT_BYTES) -> str:
+    """A UTF-8 text file of at most `limit_bytes` (an input of the project: a cell file, a PLC
+    program, a scenario); ConfigError naming the file and `what` otherwise."""
     file = str(path)
     try:
         with open(path, "rb") as f:
-            raw = f.read(MAX_CELL_FILE_BYTES + 1)
+            raw = f.read(limit_bytes + 1)
     except OSError as exc:
-        raise ConfigError(f"cannot read: {exc.strerror}", file=file) from exc
-    if len(raw) > MAX_CELL_FILE_BYTES:
-        raise ConfigError(f"larger than {MAX_CELL_FILE_BYTES} bytes: not a cell file", file=file)
+        raise ConfigError(f"cannot read the {what}: {exc.strerror}", file=file) from exc
+    if len(raw) > limit_bytes:
+        raise ConfigError(f"the {what} is larger than {limit_bytes} bytes", file=file)
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"not UTF-8 text: {exc}", file=file) from exc
+        raise ConfigError(f"the {what} is not UTF-8 text: {exc}", file=file) from exc
 
 
 def load_cell(path: str | Path | None = None) -> CellDescription:
@@ -273,7 +275,8 @@ def load_cell(path: str | Path | None = None) -> CellDescription:
     changes); None loads the packaged default `cellspec/data/cell.toml` alone."""
     if path is None:
         return loads_cell(_default_text(), file=DEFAULT_SOURCE)
-    return loads_cell(read_cell_text(path), file=str(path), over_defaults=True)
+    text = read_text_file(path, what="cell description")
+    return loads_cell(text, file=str(path), over_defaults=True)
 
 
 def to_toml(document: Mapping[str, Any]) -> str:

@@ -142,5 +142,7 @@ def test_the_merged_document_prints_as_toml_that_loads_to_the_same_cell(tmp_path
 
 
 def test_an_unbounded_file_is_refused_without_reading_it_all() -> None:
-    with pytest.raises(ConfigError, match=r"^/dev/zero: larger than 1048576 bytes"):
+    with pytest.raises(
+        ConfigError, match=r"^/dev/zero: the cell description is larger than 1048576 bytes"
+    ):
         load_cell("/dev/zero")
