@@ -22,6 +22,7 @@ AXES = ("x", "y", "z", "w")
 class Direction(Enum):
     HMI_TO_PLC = "HMI → PLC"
     PLC_TO_HMI = "PLC → HMI"
+    BOTH = "PLC ⇄ HMI"
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,6 +41,7 @@ class Entry:
 
 _W = Direction.HMI_TO_PLC
 _R = Direction.PLC_TO_HMI
+_B = Direction.BOTH
 
 COMMANDS = (
     Entry("cmd_home", "M10", _W, "home all axes (x: DPLSY to the rear limit, then DSZR)"),
@@ -52,19 +54,36 @@ COMMANDS = (
 )
 
 STATUS = (
-    Entry("st_homed", "M20", _R, "all axes homed since power-on"),
+    Entry(
+        "st_homed",
+        "M20",
+        _R,
+        "every current value is at its origin: set when a homing ends, cleared when one starts "
+        "and by a power cut, a drive alarm or the emergency stop",
+    ),
     Entry("st_homing", "M21", _R, "homing in progress"),
     Entry("st_moving", "M22", _R, "linked move in progress"),
-    Entry("st_move_done", "M23", _R, "last move finished (cleared when a move starts)"),
+    Entry(
+        "st_move_done",
+        "M23",
+        _R,
+        "the last cmd_move finished: every commanded axis at its target and every drive INP "
+        "(cleared when a cmd_move is taken, refused or not)",
+    ),
     Entry("st_in_position", "M24", _R, "all four drives report INP"),
     Entry("st_gripped", "M25", _R, "gripper closed (sensor)"),
-    Entry("st_alarm", "M26", _R, "an alarm is active; see alarm_code"),
+    Entry("st_alarm", "M26", _R, "a D30 bit is set (a fault or a refusal); see alarm_code"),
     Entry("st_estop", "M27", _R, "emergency stop active"),
     Entry("st_servo_ready", "M28", _R, "all four drives report RD"),
     Entry("status_bits", "D20", _R, "M10-M41 packed, bit n = M(10 + n)", "bits", 2),
     Entry("alarm_code", "D30", _R, "alarm bits, see ALARM_BITS", "bits"),
     Entry(
-        "boxes_placed", "D500", _W, "boxes released while held (latched; HMI zeroes it)", "boxes"
+        "boxes_placed",
+        "D500",
+        _B,
+        "boxes released while held: the PLC counts (+1 per release), the HMI zeroes it at job "
+        "start (latched across a power cut)",
+        "boxes",
     ),
     Entry("boxes_placed_view", "D40", _R, "copy of D500 inside the poll block", "boxes"),
 )
@@ -96,7 +115,66 @@ ALARM_BITS: dict[int, str] = {
     7: "positioning instruction ended abnormally",
     8: "FX2N-1PG error",
     9: "command refused: homing or a move is running",
+    10: "move refused: an axis with frequency 0 is not at its target",
+    11: "move refused: a target or a frequency outside the accepted range",
 }
+# The faults: these bits stop motion (the axes decelerate, homing ends). The other bits are
+# refusals, information only: the command was not taken, whatever was running goes on.
+STOPS_MOTION: tuple[int, ...] = (0, 1, 2, 3, 4, 6, 7, 8)
+STOPS_MOTION_MASK = sum(1 << bit for bit in STOPS_MOTION)
+
+# What the program accepts in a move (the FX3U's DDRVA and the FX2N-1PG take the same ranges,
+# HARDWARE.md): a target within +-TARGET_LIMIT_PLS, and per axis a frequency of 0 (the axis
+# stays, and must already be at its target) or FREQ_MIN_HZ-FREQ_MAX_HZ. Anything else: bit 10
+# or 11, and nothing moves.
+TARGET_LIMIT_PLS = 999_999
+FREQ_MIN_HZ = 10
+FREQ_MAX_HZ = 100_000
+
+
+@dataclass(frozen=True, slots=True)
+class Recovery:
+    """How an alarm bit goes away: what the client does, and whether homing is needed after."""
+
+    bits: tuple[int, ...]
+    cleared_by: str
+    needs_homing: bool
+
+
+# One row per kind of alarm; tests/emulator/cell/test_recovery.py runs each row.
+RECOVERY: tuple[Recovery, ...] = (
+    Recovery(
+        (0, 1, 2, 3),
+        "remove the cause (e.g. the blocked axis), cmd_reset (pulses the drives' RES), "
+        "then cmd_home: the drive dropped its droop, the reference is lost (st_homed OFF)",
+        True,
+    ),
+    Recovery(
+        (4,),
+        "cmd_reset once the switch is OFF again (the drive backs off it), then cmd_home: the "
+        "switch is also the drive's stroke end, which drops the droop (st_homed OFF); "
+        "cmd_home alone also clears it and runs off the switch",
+        True,
+    ),
+    Recovery(
+        (6,),
+        "release the emergency stop, cmd_reset, then cmd_home (st_homed OFF)",
+        True,
+    ),
+    Recovery(
+        (7,),
+        "cmd_reset or cmd_home; after a failed homing (st_homed OFF) home again",
+        False,
+    ),
+    Recovery(
+        (8,), "cmd_reset (also resets the 1PG, BFM#25 b0); the current values stay valid", False
+    ),
+    Recovery(
+        (5, 9, 10, 11),
+        "the next accepted cmd_move or cmd_home, or cmd_reset; nothing stopped",
+        False,
+    ),
+)
 
 # The HMI polls one block, D20-D117: status bits, alarm code, targets and current values.
 POLL_FIRST = 20

@@ -51,10 +51,118 @@ def render() -> str:
                 f"{e.meaning} | {e.units or '-'} |"
             )
         lines.append("")
-    lines += ["### Alarm bits (D30)", "", "| bit | meaning |", "|---|---|"]
-    lines += [f"| {bit} | {text} |" for bit, text in contract.ALARM_BITS.items()]
-    lines += ["", DOC_END]
+    lines += _thirty_two_bit() + _ranges() + _alarms()
+    lines += [DOC_END]
     return "\n".join(lines)
+
+
+# The commands a client copies, with the emulator's default address; the tests run them (with
+# the test emulator's port) and check what they print.
+HOST, PORT = "127.0.0.1", 5020
+EXAMPLE = -20000  # the w target the pymodbus example writes
+
+
+def mbpoll_read_positions(host: str = HOST, port: int = PORT) -> list[str]:
+    """mbpoll reading D110-D117 (x, y, z, w current values) as four signed 32-bit values."""
+    first = register_address(contract.POSITIONS[0].ref)
+    return ["mbpoll", "-m", "tcp", "-p", str(port), "-0", "-1", "-t", "4:int",
+            "-r", str(first), "-c", str(len(contract.POSITIONS)), host]  # fmt: skip
+
+
+def pymodbus_snippet(host: str = HOST, port: int = PORT) -> str:
+    """pymodbus (3.x) reading the current values and writing a target, low word first."""
+    pos = register_address(contract.POSITIONS[0].ref)
+    n = 2 * len(contract.POSITIONS)
+    tw = register_address(contract.BY_NAME["target_w"].ref)
+    return "\n".join(
+        [
+            "from pymodbus.client import ModbusTcpClient",
+            "",
+            f'c = ModbusTcpClient("{host}", port={port})',
+            "c.connect()",
+            "I32 = c.DATATYPE.INT32",
+            f"regs = c.read_holding_registers({pos}, count={n}).registers  # D110-D117",
+            "x, y, z, w = (",
+            '    c.convert_from_registers(regs[i : i + 2], I32, word_order="little")',
+            f"    for i in range(0, {n}, 2)",
+            ")",
+            f'c.write_registers({tw}, c.convert_to_registers({EXAMPLE}, I32, word_order="little"))',
+            "c.close()",
+        ]
+    )
+
+
+def _thirty_two_bit() -> list[str]:
+    return [
+        "### 32-bit values",
+        "",
+        "Targets, frequencies and current values are signed 32-bit integers, two's complement,"
+        " low word first: D*n* holds the low 16 bits, D*n*+1 the high 16 bits (the FX3U's own"
+        f" order). {EXAMPLE} is D106 = 0x{EXAMPLE & 0xFFFF:04X},"
+        f" D107 = 0x{(EXAMPLE >> 16) & 0xFFFF:04X}.",
+        "",
+        "mbpoll (`-t 4:int` reads 32-bit integers; its default word order is low word first,"
+        " which is this one; do not pass `-B`, big-endian word order):",
+        "",
+        "```sh",
+        " ".join(mbpoll_read_positions()),
+        "```",
+        "",
+        'pymodbus: `convert_from_registers` / `convert_to_registers` with `word_order="little"`'
+        " (their default, big, reads the words swapped):",
+        "",
+        "```python",
+        pymodbus_snippet(),
+        "```",
+        "",
+    ]
+
+
+def _ranges() -> list[str]:
+    lim = f"{contract.TARGET_LIMIT_PLS:,}"
+    f_min, f_max = f"{contract.FREQ_MIN_HZ:,}", f"{contract.FREQ_MAX_HZ:,}"
+    return [
+        "### What a move accepts",
+        "",
+        "Checked when the PLC takes `cmd_move`, for all four axes before any of them starts;"
+        " a refused move moves nothing, clears `cmd_move` and `st_move_done` and sets its bit.",
+        "",
+        "| value | accepted | outside |",
+        "|---|---|---|",
+        f"| target (D100-D107) | -{lim} .. {lim} pls | bit 11, nothing moves |",
+        f"| frequency (D200-D207) | 0 (the axis stays) or {f_min} .. {f_max} Hz"
+        " | bit 11, nothing moves |",
+        "| frequency 0 | only for an axis already at its target (current value = target)"
+        " | bit 10, nothing moves |",
+        "",
+    ]
+
+
+def _alarms() -> list[str]:
+    recovery = {bit: r for r in contract.RECOVERY for bit in r.bits}
+    lines = [
+        "### Alarm bits (D30)",
+        "",
+        "`st_alarm` is ON while any bit is set. The faults stop motion (the axes decelerate,"
+        " homing ends, no move is taken until they are cleared); the refusals are information:"
+        " the command was not taken and whatever was running goes on.",
+        "",
+        "| bit | meaning | kind | cleared by | homing needed after |",
+        "|---|---|---|---|---|",
+    ]
+    for bit, text in contract.ALARM_BITS.items():
+        kind = "fault: stops motion" if bit in contract.STOPS_MOTION else "refusal: stops nothing"
+        r = recovery[bit]
+        lines.append(
+            f"| {bit} | {text} | {kind} | {r.cleared_by} | {'yes' if r.needs_homing else 'no'} |"
+        )
+    lines += [
+        "",
+        f"Mask of the faults: D30 & 0x{contract.STOPS_MOTION_MASK:04X}"
+        f" ({contract.STOPS_MOTION_MASK}).",
+        "",
+    ]
+    return lines
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 ; palletizer.il: the palletizing cell's PLC program, FX3U instruction list.
 ;
-; Implements the register contract of docs/register-map.md (declared in emulator/contract.py).
+; Implements the register contract of docs/register-map.md (declared in protocols/contract.py).
 ; Axis wiring, as the paper's Fig. 6 and SUMMARY.md: x -> Y000 pulses / Y010 sign,
 ; z -> Y001 / Y011, y -> Y002 / Y012, w -> FX2N-1PG unit 0 (FP pulses, RP direction).
 ; The paper's own instruction forms: DPLSY D0 D10 Y000 (run to the x rear limit first),
@@ -16,8 +16,11 @@
 ;          X027 w DOG (also wired to the 1PG's DOG input; a half-travel cam: ON on the - side)
 ; Outputs: Y000-Y002 pulses  Y010-Y012 signs  Y013 servo on (SON)  Y014 drive reset (RES)
 ;          Y004-Y006 clear signals (CR) of x, z, y   Y015 gripper solenoid  Y016 alarm lamp
-; Internal: M17 move accepted, M19 blocking alarm, M300-M305 homing phases, M310-M313 axes homed, M320-M323 axes arrived,
-;          M30-M45 alarm bits (-> D30), M60-M75 1PG command bits (-> BFM#25), M400-M415 1PG status
+; Internal: M17 move accepted, M19 blocking alarm, M50 reset running, M52 an alarm that stops
+;          motion, M53 stop this scan, M54-M56 move checks, M300-M305 homing phases, M306-M307 w
+;          zero return sent / taken, M310-M313 axes homed, M320-M323 axes arrived, M324 w start
+;          sent, M30-M45 alarm bits (-> D30), M60-M75 1PG command bits (-> BFM#25), M400-M415
+;          1PG status (FROM at the top of the scan: it answers the TO of the scan before)
 
 ; ---------- first scan: speeds of the three built-in outputs and the 1PG ----------
 LD M8002
@@ -75,6 +78,22 @@ OUT M25                 ; gripper closed
 LD M8000
 FROM K0 K28 K4M400 K1   ; 1PG status: M400 READY, M402 zero return done, M404 error, M405 done
 
+; ---------- reset (before the alarms: a cause still present sets its bit again in the same
+; scan, so D30 never reads 0 while it is) ----------
+LD M14
+SET M50                 ; reset in progress
+RST M14
+LD M50
+OUT Y014                ; RES to the drives
+OUT M60                 ; 1PG error reset (BFM#25 b0)
+OUT T0 K2               ; 200 ms
+LD T0
+RST M50
+ZRST M30 M45            ; a cause still present sets its bit again just below
+LD T0
+AND X014
+RST M27
+
 ; ---------- alarms ----------
 LDI X021
 SET M30                 ; x drive alarm
@@ -111,7 +130,15 @@ OR M33
 OR M27
 OUT M19                 ; blocking alarm: a drive alarm or the emergency stop
 LD M19
-RST M20                 ; the servos dropped their droop: the reference is lost, home again
+OR M34
+OR M37
+OR M38
+OUT M52                 ; an alarm that stops motion (contract.STOPS_MOTION); the refusal
+                        ; bits 5, 9, 10 and 11 are information and stop nothing
+LD M19
+OR M34
+RST M20                 ; the servos dropped their droop (a drive alarm, the emergency stop, a
+                        ; stroke end): the reference is lost, home again
 LD M27
 OUT M8349               ; emergency stop: immediate pulse stop on Y000-Y002
 OUT M8359
@@ -121,27 +148,13 @@ ANI M27
 OUT Y013                ; servo on unless emergency stop
 
 ; ---------- stop and alarm end any motion (decelerating: the drive contacts drop) ----------
-LD M26
+LD M52
 OR M16
+OUT M53                 ; stop this scan (the 1PG gets STOP below)
 RST M21
 RST M22
 ZRST M300 M313
 RST M16
-
-; ---------- reset ----------
-LD M14
-SET M50                 ; reset in progress
-RST M14
-LD M50
-OUT Y014                ; RES to the drives
-OUT M60                 ; 1PG error reset (BFM#25 b0)
-OUT T0 K2               ; 200 ms
-LD T0
-RST M50
-ZRST M30 M45            ; a cause still present sets its bit again on the next scan
-LD T0
-AND X014
-RST M27
 
 ; ---------- homing ----------
 LD M10
@@ -160,6 +173,8 @@ RST M34                 ; homing clears the non-blocking alarm bits
 RST M35
 RST M37
 RST M39
+RST M40
+RST M41
 DMOV K100000 D8343      ; full maximum speed again for the zero returns
 DMOV K100000 D8353
 DMOV K100000 D8363
@@ -210,10 +225,14 @@ RST M303
 LD M8329
 SET M37
 
+LD M306                 ; the zero return went out in an earlier scan and the 1PG took it:
+ANI M402                ; its "zero return done" bit (stale from the last homing) is OFF
+SET M307
 LD M304
+AND M307
 AND M400
 AND M402
-SET M313                ; w homed
+SET M313                ; w homed: this homing's own zero return is done
 RST M304
 LD M304
 AND X027
@@ -223,7 +242,10 @@ LD M304
 ANI X027
 AND M400
 ANI M61
-OUT M66                 ; 1PG BFM#25 b6: zero return (its rising edge starts it)
+ANI M306
+OUT M66                 ; 1PG BFM#25 b6: zero return (its rising edge starts it), once
+LD M66
+SET M306                ; zero return sent
 
 LD M21
 AND M310
@@ -232,7 +254,7 @@ AND M312
 AND M313
 RST M21
 SET M20
-ZRST M310 M313
+ZRST M306 M313
 
 ; ---------- linked absolute move ----------
 LD M17
@@ -263,11 +285,63 @@ LD M11
 AND M20
 ANI M21
 ANI M22
-ANI M26
+ANI M17
+OUT M56                 ; a move the cell could run now: check its values
+LDD= D200 K0            ; an axis with frequency 0 stays, so it must be at its target
+ANDD<> D100 D110
+LDD= D202 K0
+ANDD<> D102 D112
+ORB
+LDD= D204 K0
+ANDD<> D104 D114
+ORB
+LDD= D206 K0
+ANDD<> D106 D116
+ORB
+OUT M54
+LDD> D100 K999999       ; targets +-999,999 pulses, frequencies 10-100,000 Hz (or 0): the
+ORD< D100 K-999999      ; DDRVA and 1PG ranges, so a move is never half started
+ORD> D102 K999999
+ORD< D102 K-999999
+ORD> D104 K999999
+ORD< D104 K-999999
+ORD> D106 K999999
+ORD< D106 K-999999
+ORD> D200 K100000
+ORD> D202 K100000
+ORD> D204 K100000
+ORD> D206 K100000
+LDD< D200 K10
+ANDD<> D200 K0
+ORB
+LDD< D202 K10
+ANDD<> D202 K0
+ORB
+LDD< D204 K10
+ANDD<> D204 K0
+ORB
+LDD< D206 K10
+ANDD<> D206 K0
+ORB
+OUT M55
+LD M56
+AND M54
+SET M40                 ; move refused: an axis with frequency 0 is not at its target (bit 10)
+LD M56
+AND M55
+SET M41                 ; move refused: a value out of range (bit 11)
+LD M56
+ANI M52
+ANI M54
+ANI M55
 SET M17                 ; accepted: start on the next scan, so each DDRVA sees a new edge
-RST M23
-ZRST M320 M323
+RST M35                 ; an accepted move clears the refusal bits
+RST M39
+RST M40
+RST M41
+ZRST M320 M324
 LD M11
+RST M23                 ; taken, accepted or not: st_move_done now speaks of this command
 RST M11
 
 LD M22
@@ -320,9 +394,12 @@ ANI M61
 OUT M69                 ; 1PG BFM#25 b9: single-speed positioning start (absolute, b8 = 0)
 LD M22
 ANDD<> D206 K0
-AND M400
-AND M405
+AND M324                ; the start went out in an earlier scan, so this status answers it
+AND M400                ; (BFM#28 b5 "positioning done" is stale from the last move until
+AND M405                ; the 1PG takes the start)
 SET M323                ; w arrived
+LD M69
+SET M324                ; w start sent
 LD M22
 ANDD= D206 K0
 SET M323
@@ -335,6 +412,7 @@ AND M323
 AND M24
 RST M22
 SET M23                 ; move done: every output finished and every drive in position
+RST M324
 
 ; ---------- gripper ----------
 LD M12
@@ -368,9 +446,9 @@ LD M22
 AND M101
 ORB
 OUT Y012                ; y sign
-LD M26
+LD M53
 OR M27
-OUT M61                 ; 1PG BFM#25 b1: STOP
+OUT M61                 ; 1PG BFM#25 b1: STOP, on a stop command or an alarm that stops motion
 LD M8000
 MOV K4M60 D60
 TO K0 K25 D60 K1        ; 1PG operation command

@@ -3,7 +3,10 @@
 HARDWARE.md "Positioning instructions" and the paper's section 3 (origin return):
   (A) in front of the DOG: zero-return speed toward the origin, DOG rising edge, decelerate to
       creep, first zero-signal rising edge once at creep, stop, current value cleared;
-  (B) DOG already ON at start: creep toward the origin until the zero signal;
+  (B) DOG already ON at start: DOG search (HARDWARE.md, R): zero-return speed away from the
+      origin until the DOG turns OFF, then as C's end (decelerate, reverse, creep toward the
+      origin, DOG ON, zero signal, stop). So a return started on the DOG, even a hair past the
+      zero point it stopped at last time, comes back to that zero point, not to the next one;
   (C) beyond the DOG: the origin-side limit (M8344 for a negative return) turns ON,
       decelerate, reverse, zero-return speed away from the origin until the DOG has turned ON
       and OFF again, decelerate, reverse, creep toward the origin, DOG ON, zero signal, stop.
@@ -128,10 +131,11 @@ def start_zero_return(
     dog, zero = zr.inputs(memory, mb)
     zr.dog_prev, zr.zero_prev = dog, zero
     origin_limit = m[mb + (M_FORWARD_LIMIT if zr.home_forward else M_REVERSE_LIMIT)]
-    if dog:  # case B
-        zr.phase = Phase.CREEP_ZERO
-        profile.start_run(zr.creep_hz, ramp)
-        return zr.home_forward
+    if dog:  # case B: leave the DOG away from the origin first, then C's end
+        zr.phase = Phase.ESCAPE
+        zr.seen_dog = True
+        profile.start_run(zr.fast_hz, ramp)
+        return not zr.home_forward
     if origin_limit:  # case C, already standing on the origin-side limit
         zr.phase = Phase.ESCAPE
         zr.seen_dog = False

@@ -124,8 +124,8 @@ def axis_lower_bound_s(case: str, axis: str) -> float:
     if axis == "w" and case == "on_dog":
         # JOG + off the half-travel DOG first, at the 1PG's JOG speed
         return (dog_max - a0) * ppd / W_JOG_HZ
-    if case == "on_dog":  # DSZR case B: creep from the start to the zero signal
-        return a0 * ppd / CREEP_HZ
+    if case == "on_dog":  # DSZR case B: off the DOG's far edge first, then creep back to 0
+        return dog_max * ppd / CREEP_HZ
     if case == "beyond" and axis != "w":
         # case C: to the origin-side limit, back past the DOG, creep back to 0
         fast = ((a0 - origin_limit) + (dog_max - origin_limit)) * ppd / ZERO_RETURN_HZ

@@ -92,11 +92,15 @@ def test_case_a_in_front_of_the_dog() -> None:
     assert axis.zero_edges[-1] == 200_002
 
 
-def test_case_b_dog_already_on() -> None:
+def test_case_b_dog_already_on_searches_off_the_dog_first() -> None:
+    # HARDWARE.md (R): away from the origin until the DOG is OFF, then back onto it; so the
+    # mark found is the one past the DOG's far (origin-side entry) edge, as in case A, not the
+    # next mark toward the origin from where the axis stood (150,002)
     mem, po, axis = _setup(150_500)
     result = _home(mem, po, axis, 5_000)
-    assert result.complete and axis.directions == [False]
-    _assert_homed(mem, po, axis, 150_002)
+    assert result.complete and axis.directions == [True, False]
+    assert axis.lowest >= 150_500  # it never went toward the origin before leaving the DOG
+    _assert_homed(mem, po, axis, 200_002)
 
 
 def test_case_c_beyond_the_dog_reverses_at_the_limit() -> None:
@@ -122,11 +126,11 @@ def test_both_limits_is_an_abnormal_end() -> None:
 def test_m8342_returns_forward_and_m8345_reverses_the_dog_logic() -> None:
     mem, po, axis = _setup(150_700)
     mem.m[8342] = 1  # zero return toward increasing current value
-    axis.dog = (0, 0)  # raw DOG input OFF here ...
-    mem.m[8345] = 1  # ... but logic-reversed, so DOG reads ON: case B, creep forward
+    axis.dog = (0, 150_000)  # raw DOG input OFF above 150,000 ...
+    mem.m[8345] = 1  # ... but logic-reversed, so DOG reads ON there: case B, searching down
     result = _home(mem, po, axis, 5_000)
-    assert result.complete and axis.directions == [True]
-    # moving up, the mark is first seen at p = 151000
+    assert result.complete and axis.directions == [False, True]
+    # back up onto the DOG (above 150,000), the mark is first seen at p = 151000
     assert 151_000 <= axis.position <= 151_001
     assert po.current_value(0) == 0
 
