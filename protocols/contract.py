@@ -68,7 +68,7 @@ STATUS = (
         "M23",
         _R,
         "the last cmd_move finished: every commanded axis at its target and every drive INP "
-        "(cleared when a cmd_move is taken, refused or not)",
+        "(cleared when a cmd_move is taken, refused or not, and when a homing starts)",
     ),
     Entry("st_in_position", "M24", _R, "all four drives report INP"),
     Entry("st_gripped", "M25", _R, "gripper closed (sensor)"),

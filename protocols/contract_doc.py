@@ -83,8 +83,8 @@ def pymodbus_snippet(host: str = HOST, port: int = PORT) -> str:
             "I32 = c.DATATYPE.INT32",
             f"regs = c.read_holding_registers({pos}, count={n}).registers  # D110-D117",
             "x, y, z, w = (",
-            '    c.convert_from_registers(regs[i : i + 2], I32, word_order="little")',
-            f"    for i in range(0, {n}, 2)",
+            '    c.convert_from_registers(regs[i : i + 2], I32, word_order="little")'
+            f" for i in range(0, {n}, 2)",
             ")",
             f'c.write_registers({tw}, c.convert_to_registers({EXAMPLE}, I32, word_order="little"))',
             "c.close()",

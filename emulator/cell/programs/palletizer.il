@@ -169,6 +169,7 @@ ANI M17
 ANI M19                 ; a limit switch or a refused move does not block homing
 SET M21
 RST M20
+RST M23                 ; the last move's target no longer holds
 RST M34                 ; homing clears the non-blocking alarm bits
 RST M35
 RST M37

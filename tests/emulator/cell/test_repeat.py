@@ -52,6 +52,7 @@ def test_a_second_homing_after_a_wrist_move_homes_the_wrist_again() -> None:
     assert abs(encoders(cell)[3] - W_AWAY[3]) <= PA10_PLS
     drv.home()
     _assert_every_joint_at_its_origin(cell)
+    assert not flag(cell, "st_move_done"), "the last move's target no longer holds"
 
 
 def test_a_second_homing_with_every_axis_already_at_its_origin_keeps_them_there() -> None:
