@@ -288,44 +288,78 @@ ANI M21
 ANI M22
 ANI M17
 OUT M56                 ; a move the cell could run now: check its values
-LDD= D200 K0            ; an axis with frequency 0 stays, so it must be at its target
-ANDD<> D100 D110
-LDD= D202 K0
-ANDD<> D102 D112
-ORB
-LDD= D204 K0
-ANDD<> D104 D114
-ORB
-LDD= D206 K0
-ANDD<> D106 D116
-ORB
-OUT M54
-LDD> D100 K999999       ; targets +-999,999 pulses, frequencies 10-100,000 Hz (or 0): the
-ORD< D100 K-999999      ; DDRVA and 1PG ranges, so a move is never half started
-ORD> D102 K999999
-ORD< D102 K-999999
-ORD> D104 K999999
-ORD< D104 K-999999
-ORD> D106 K999999
-ORD< D106 K-999999
-ORD> D200 K100000
-ORD> D202 K100000
-ORD> D204 K100000
-ORD> D206 K100000
-LDD< D200 K10
-ANDD<> D200 K0
-ORB
-LDD< D202 K10
-ANDD<> D202 K0
-ORB
-LDD< D204 K10
-ANDD<> D204 K0
-ORB
-LDD< D206 K10
-ANDD<> D206 K0
-ORB
-OUT M55
+LD M56                  ; the checks, one chain each: in other scans each stops at M56
+RST M54
+RST M55
 LD M56
+ANDD= D200 K0
+ANDD<> D100 D110
+SET M54                 ; frequency 0 (the axis stays) but not at its target
+LD M56
+ANDD= D202 K0
+ANDD<> D102 D112
+SET M54
+LD M56
+ANDD= D204 K0
+ANDD<> D104 D114
+SET M54
+LD M56
+ANDD= D206 K0
+ANDD<> D106 D116
+SET M54
+LD M56
+ANDD> D100 K999999
+SET M55                 ; targets +-999,999 pulses, frequencies 10-100,000 Hz or 0:
+LD M56
+ANDD< D100 K-999999
+SET M55                 ; the DDRVA and 1PG ranges, so a move is never half started
+LD M56
+ANDD> D102 K999999
+SET M55
+LD M56
+ANDD< D102 K-999999
+SET M55
+LD M56
+ANDD> D104 K999999
+SET M55
+LD M56
+ANDD< D104 K-999999
+SET M55
+LD M56
+ANDD> D106 K999999
+SET M55
+LD M56
+ANDD< D106 K-999999
+SET M55
+LD M56
+ANDD> D200 K100000
+SET M55
+LD M56
+ANDD< D200 K10
+ANDD<> D200 K0
+SET M55
+LD M56
+ANDD> D202 K100000
+SET M55
+LD M56
+ANDD< D202 K10
+ANDD<> D202 K0
+SET M55
+LD M56
+ANDD> D204 K100000
+SET M55
+LD M56
+ANDD< D204 K10
+ANDD<> D204 K0
+SET M55
+LD M56
+ANDD> D206 K100000
+SET M55
+LD M56
+ANDD< D206 K10
+ANDD<> D206 K0
+SET M55
+LD M56                  ; (M54/M55 are only fresh in a scan with M56)
 AND M54
 SET M40                 ; move refused: an axis with frequency 0 is not at its target (bit 10)
 LD M56
