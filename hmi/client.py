@@ -27,6 +27,7 @@ from hmi.errors import (
     HmiTimeoutError,
     ModbusRefusedError,
     PlcAlarmError,
+    PlcRefusedError,
 )
 from hmi.links import Link, LockstepLink, ModbusLink
 from protocols import contract
@@ -40,6 +41,7 @@ __all__ = [
     "ModbusRefusedError",
     "PlcAlarmError",
     "PlcClient",
+    "PlcRefusedError",
     "PlcStatus",
     "Pulses4",
 ]
@@ -157,18 +159,29 @@ class PlcClient:
         command: str | None = None,
         settle_s: float = 0.0,
     ) -> PlcStatus:
-        """Poll until `done(status)`; raise on alarm or timeout. While `command` is still ON
-        the PLC has not taken it yet, so neither `done` (it may describe an old move) nor the
-        alarm (homing clears a limit-switch alarm) is judged yet. `settle_s`: a time in which
-        the PLC cannot be done (most of a move of known length), waited before polling."""
+        """Poll until `done(status)`; raise on a fault or a refusal, or on timeout.
+
+        While `command` is still ON the PLC has not taken it yet, so neither `done` (it may
+        describe an old move) nor the alarm (homing clears a limit-switch alarm) is judged yet.
+        When the PLC has taken it, a refusal bit (D30 bits outside `STOPS_MOTION_MASK`; the
+        program clears them when it accepts a command) means this command was refused:
+        `PlcRefusedError`. After that only the faults count: a refusal of somebody else's
+        command later on (a double click on another HMI) stops nothing, so it is no reason
+        to give up this wait. `settle_s`: a time in which the PLC cannot be done (most of a
+        move of known length), waited before polling."""
         link = self.link
         deadline = link.now_s() + timeout_s
         if settle_s > 0.0:
             await link.sleep(settle_s)
+        taken = command is None
         while True:
             st = await self.status()
             pending = command is not None and st.flag(command)
-            if st.alarm and not pending:  # once taken: an alarm before may be one it clears
+            if not pending and not taken:
+                taken = True
+                if st.alarm_code & ~contract.STOPS_MOTION_MASK:
+                    raise PlcRefusedError(st.alarm_code, what)
+            if not pending and st.alarm_code & contract.STOPS_MOTION_MASK:
                 raise PlcAlarmError(st.alarm_code, what)
             if not pending and done(st):
                 return st

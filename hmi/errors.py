@@ -28,5 +28,17 @@ class PlcAlarmError(HmiError):
         self.code = code
 
 
+class PlcRefusedError(PlcAlarmError):
+    """The PLC took the command and refused it (a D30 refusal bit); nothing was stopped."""
+
+    def __init__(self, code: int, while_doing: str) -> None:
+        HmiError.__init__(
+            self,
+            f"PLC refused {while_doing}: D30 = 0x{code:04X} "
+            f"({', '.join(contract.describe_alarm(code)) or 'unknown'})",
+        )
+        self.code = code
+
+
 class HmiTimeoutError(HmiError):
     """A command did not finish in time."""

@@ -12,7 +12,7 @@ from collections.abc import Iterator
 import pytest
 from pyModbusTCP.client import ModbusClient
 
-from tests.e2e.conftest import BANNER, START_TIMEOUT_S, STOP_TIMEOUT_S, palletizer, read_line
+from tests.helpers.e2e import BANNER, START_TIMEOUT_S, STOP_TIMEOUT_S, palletizer, read_line
 
 
 @contextlib.contextmanager

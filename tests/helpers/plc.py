@@ -21,3 +21,20 @@ def with_plc(cell: Cell, op: Callable[[PlcClient], Awaitable[T]], *, settle: flo
             return await op(plc)
 
     return asyncio.run(main())
+
+
+def plc_home(cell: Cell, *, timeout_s: float = 120.0) -> None:
+    """Home through the contract (PlcClient in lockstep); raises on an alarm or a time-out."""
+    with_plc(cell, lambda plc: plc.home(timeout_s=timeout_s))
+
+
+def plc_move(
+    cell: Cell,
+    target: tuple[int, int, int, int],
+    freqs_hz: tuple[int, int, int, int],
+    *,
+    timeout_s: float = 120.0,
+) -> None:
+    """One linked move through the contract; asserts the PLC's current values arrived."""
+    st = with_plc(cell, lambda plc: plc.move(target, freqs_hz, timeout_s=timeout_s))
+    assert st.positions_pls == target, f"move to {target} ended at {st.positions_pls}"
