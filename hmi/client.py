@@ -26,6 +26,7 @@ from hmi.errors import (
     HmiError,
     HmiTimeoutError,
     ModbusRefusedError,
+    NoAnswerError,
     PlcAlarmError,
 )
 from hmi.links import Link, LockstepLink, ModbusLink
@@ -38,6 +39,7 @@ __all__ = [
     "LockstepLink",
     "ModbusLink",
     "ModbusRefusedError",
+    "NoAnswerError",
     "PlcAlarmError",
     "PlcClient",
     "PlcStatus",
@@ -69,11 +71,25 @@ class PlcStatus:
         return self.flag("st_alarm")
 
     def describe(self) -> str:
+        """Several lines for an operator: the state first (NOT HOMED in capitals when the
+        current values are not referenced), then flags, alarms and positions."""
         names = [e.name for e in contract.COMMANDS + contract.STATUS if e.words == 1]
         on = [n for n in names if n.startswith(("st_", "cmd_")) and self.flag(n)]
         alarms = ", ".join(contract.describe_alarm(self.alarm_code)) or "none"
         pos = " ".join(f"{a}={p}" for a, p in zip(contract.AXES, self.positions_pls, strict=True))
-        return f"flags: {' '.join(on) or '-'}\nalarms: {alarms}\npositions (pls): {pos}"
+        if self.homed:
+            state = "homed"
+            where = "positions (pls)"
+        else:
+            # st_homed drops at power-on, at an e-stop and at a drive alarm (the servos let go
+            # of their droop): the current values no longer say where the axes stand
+            state = "NOT HOMED (home with `palletizer hmi home`)"
+            where = "positions (pls, UNREFERENCED: not homed, they do not say where the axes are)"
+        for flag, text in (("st_homing", "homing"), ("st_moving", "moving"),
+                           ("st_estop", "EMERGENCY STOP"), ("st_alarm", "ALARM")):  # fmt: skip
+            if self.flag(flag):
+                state += f", {text}"
+        return f"state: {state}\nflags: {' '.join(on) or '-'}\nalarms: {alarms}\n{where}: {pos}"
 
 
 def _s32(lo: int, hi: int) -> int:
@@ -228,6 +244,25 @@ class PlcClient:
             if link.now_s() > deadline:
                 raise PlcAlarmError(st.alarm_code, "reset (the cause is still present)")
             await link.sleep(self.poll_interval_s)
+
+    async def stop(self, *, timeout_s: float = 5.0, still_s: float = 0.05) -> PlcStatus:
+        """Send `cmd_stop` (a decelerating stop of a move or homing) and wait until the axes
+        stand: the PLC has taken the command, reports neither a move nor homing, and shows the
+        same current values in two polls `still_s` apart. Raises `HmiTimeoutError` after
+        `timeout_s` (in the link's clock)."""
+        await self.command("cmd_stop")
+        link = self.link
+        deadline = link.now_s() + timeout_s
+        last: PlcStatus | None = None
+        while True:
+            st = await self.status()
+            idle = not (st.flag("cmd_stop") or st.flag("st_moving") or st.flag("st_homing"))
+            if idle and last is not None and st.positions_pls == last.positions_pls:
+                return st
+            if link.now_s() > deadline:
+                raise HmiTimeoutError(f"the axes did not stop within {timeout_s:g} s")
+            last = st if idle else None
+            await link.sleep(still_s)
 
     async def clear_box_count(self) -> None:
         await self.write_registers(contract.INDEX["boxes_placed"], [0])

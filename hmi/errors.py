@@ -15,6 +15,15 @@ class ConnectionLostError(HmiError):
     """The link to the PLC failed; an in-flight command is not resent."""
 
 
+class NoAnswerError(ConnectionLostError):
+    """The connection stands but the PLC sent no reply in time: most often a unit id it does
+    not answer (a Modbus TCP station stays silent for another unit's requests)."""
+
+    def __init__(self, message: str, *, unit: int, address: str, timeout_s: float) -> None:
+        super().__init__(message)
+        self.unit, self.address, self.timeout_s = unit, address, timeout_s
+
+
 class ModbusRefusedError(HmiError):
     """The PLC answered a request with a Modbus exception."""
 

@@ -18,6 +18,7 @@ from typing import TextIO
 from hmi.client import HmiError, PlcClient, Pulses4
 from hmi.linkage import link
 from hmi.plan import Job
+from hmi.resume import Step, Where, locate, remaining_steps
 from protocols import contract
 
 MOVE_TIMEOUT_MIN_S = 10.0
@@ -50,6 +51,7 @@ class JobResult:
     # largest |arrival spread| the linkage rounding leaves, planned (s)
     largest_planned_spread_s: float = 0.0
     arrivals: list[tuple[int, str, Pulses4]] = field(default_factory=list)
+    resumed: Where | None = None  # where a resumed job found the cell
 
 
 class ArrivalError(HmiError):
@@ -83,18 +85,34 @@ async def run_job(
     *,
     on_progress: Callable[[Progress], None] | None = None,
     time_scale: float = 1.0,
+    resume: bool = False,
 ) -> JobResult:
     """Approach P from wherever the robot is, then run every box of the job.
-    `time_scale`: wall seconds per PLC second, for the time-outs (see `move_timeout_s`)."""
+    `time_scale`: wall seconds per PLC second, for the time-outs (see `move_timeout_s`).
+    `resume`: continue an interrupted job from the PLC's own state (hmi.resume): the box
+    counter D500 is kept, a held box is carried on to its place, and the job goes on from the
+    segment the robot stands on."""
     t0 = time.monotonic()
     motion = job.cell.motion
     result = JobResult(boxes_planned=len(job.boxes))
     st = await plc.status()
     if not st.homed:
         raise HmiError("the robot is not homed: run `palletizer hmi home` first")
-    await plc.clear_box_count()
     here = st.positions_pls
     n = len(job.boxes)
+    if resume:
+        where = locate(
+            job,
+            boxes_placed=st.boxes_placed,
+            holding=st.flag("st_gripped"),
+            positions_pls=here,
+        )
+        result.resumed = where
+        approach, steps = remaining_steps(job, where)
+    else:
+        await plc.clear_box_count()
+        approach = True
+        steps = [Step(b.number, s) for b in job.boxes for s in b.segments]
 
     def report(box: int, seg: int, label: str) -> None:
         if on_progress is not None:
@@ -112,23 +130,22 @@ async def run_job(
         )
 
     start_p = job.boxes[0].point("P").joints.as_tuple() if job.boxes else here
-    if here != start_p:
+    if approach and steps and here != start_p:
         report(0, 0, "→P")
         here = await go(here, start_p)
-    for box in job.boxes:
-        for seg in box.segments:
-            label = f"{seg.start}→{seg.end}"
-            report(box.number, seg.number, label)
+    for step in steps:
+        seg = step.segment
+        report(step.box, seg.number, f"{seg.start}→{seg.end}")
+        if here != seg.move.target_pls:  # a resumed segment may be done already
             here = await go(here, seg.move.target_pls)
-            result.largest_planned_spread_s = max(
-                result.largest_planned_spread_s, seg.move.spread_s
-            )
-            result.arrivals.append((box.number, seg.end, here))
-            if seg.action == "grip":
-                await plc.grip(timeout_s=GRIP_TIMEOUT_S * max(1.0, time_scale))
-            elif seg.action == "release":
-                await plc.release(timeout_s=GRIP_TIMEOUT_S * max(1.0, time_scale))
-        report(box.number, len(box.segments), "done")
+        result.largest_planned_spread_s = max(result.largest_planned_spread_s, seg.move.spread_s)
+        result.arrivals.append((step.box, seg.end, here))
+        if seg.action == "grip":
+            await plc.grip(timeout_s=GRIP_TIMEOUT_S * max(1.0, time_scale))
+        elif seg.action == "release":
+            await plc.release(timeout_s=GRIP_TIMEOUT_S * max(1.0, time_scale))
+        if seg.number == len(job.boxes[step.box - 1].segments):
+            report(step.box, seg.number, "done")
     final = await plc.status()
     result.boxes_placed_plc = final.boxes_placed
     result.wall_s = time.monotonic() - t0

@@ -263,7 +263,11 @@ class Kinematics:
             key = tuple(int(i) for i in idx)
             why = "; ".join(text for mask, text in rules if np.broadcast_to(mask, shape)[key])
             where = f"element {list(key)} " if shape else ""
-            pls = ", ".join(f"{n}_pls={v[key]:.1f}" for n, v in zip("xyzw", bp, strict=True))
+            # .1f up to 1e9 (every sane coordinate), 6 digits beyond (a 1e308 mm arm)
+            pls = ", ".join(
+                f"{n}_pls={v[key]:.1f}" if abs(v[key]) < 1e9 else f"{n}_pls={v[key]:.6g}"
+                for n, v in zip("xyzw", bp, strict=True)
+            )
             lines.append(
                 f"{where}(x={bx[key]:.6g}, y={by[key]:.6g}, z={bz[key]:.6g} {unit}; {pls}): {why}"
             )

@@ -22,10 +22,10 @@ from collections.abc import Awaitable, Callable, Sequence
 from typing import Any, Protocol
 
 from pymodbus.client import AsyncModbusTcpClient
-from pymodbus.exceptions import ModbusException
+from pymodbus.exceptions import ModbusException, ModbusIOException
 
 from cellspec.devices import parse_device
-from hmi.errors import ConnectionLostError, ModbusRefusedError
+from hmi.errors import ConnectionLostError, ModbusRefusedError, NoAnswerError
 from protocols.modbus_map import bit_address, register_address
 
 # pymodbus logs a failed request at ERROR level together with a hex dump of the last frames;
@@ -74,7 +74,19 @@ class ModbusLink:
     async def _call(self, what: str, request: Callable[[], Awaitable[Any]]) -> Any:
         try:
             response = await request()
-        except (TimeoutError, ModbusException, OSError) as exc:
+        except (TimeoutError, ModbusIOException) as exc:
+            if not self._client.connected:
+                raise ConnectionLostError(
+                    f"Modbus connection to {self.describe()} lost during {what}: {exc}"
+                ) from exc
+            raise NoAnswerError(
+                f"no answer from unit {self.unit} at {self.describe()} within "
+                f"{self.timeout_s:g} s ({what})",
+                unit=self.unit,
+                address=self.describe(),
+                timeout_s=self.timeout_s,
+            ) from exc
+        except (ModbusException, OSError) as exc:
             raise ConnectionLostError(
                 f"Modbus connection to {self.describe()} lost during {what}: {exc}"
             ) from exc

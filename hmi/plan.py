@@ -14,6 +14,7 @@ from typing import Any
 
 from cellspec.description import CellDescription
 from cellspec.errors import ConfigError, UnreachableError
+from hmi.blame import blame
 from hmi.kinematics import DistancePoint, JointPulses, Kinematics
 from hmi.linkage import AXIS_NAMES, LinkedMove, link
 from hmi.pallet import BoxSlot, box_positions_mm, box_slot
@@ -84,7 +85,21 @@ def _taught(kin: Kinematics, key: str, x: int, y: int, z: int, source: str) -> D
 
 
 def plan_job(cell: CellDescription, boxes: int | None = None, samples: int = 257) -> Job:
-    """Plan boxes 1..`boxes` (default: the whole pallet pattern)."""
+    """Plan boxes 1..`boxes` (default: the whole pallet pattern). An unreachable point names
+    the file's key that made it so, when one key alone does (hmi.blame)."""
+    try:
+        return _plan_job(cell, boxes, samples)
+    except UnreachableError as exc:
+        keys = blame(cell, lambda c: _plan_job(c, boxes, samples))
+        if not keys:
+            raise
+        raise UnreachableError(
+            f"{cell.source}: {' or '.join(keys)} makes a point unreachable "
+            f"(with that key's default every point is reachable): {exc}"
+        ) from exc
+
+
+def _plan_job(cell: CellDescription, boxes: int | None, samples: int) -> Job:
     count = cell.pallet.count if boxes is None else boxes
     if not 1 <= count <= cell.pallet.count:
         raise ConfigError(

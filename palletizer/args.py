@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from pathlib import Path
 
 
 def whole_number(flag: str, *, low: int, high: int | None = None) -> Callable[[str], int]:
@@ -38,7 +39,8 @@ def positive_seconds(flag: str) -> Callable[[str], float]:
 
 
 def speed_factor(text: str) -> float | None:
-    """--speed: a factor > 0, or "max" (free-running: as fast as the machine allows)."""
+    """--speed: a factor > 0, or "max" (free-running: as fast as the machine allows); "free"
+    is accepted as another spelling of "max" (the standalone Modbus server's word)."""
     if text.strip().lower() in ("max", "free"):
         return None
     try:
@@ -53,3 +55,30 @@ def speed_factor(text: str) -> float | None:
 
 
 boxes = whole_number("--boxes", low=1)
+
+
+unit_id = whole_number("--unit", low=0, high=255)
+"""--unit on the HMI: any Modbus unit id (the MBAP field is one byte, 0-255)."""
+
+
+def add_config_options(p: argparse.ArgumentParser, *, help_text: str | None = None) -> None:
+    """--config FILE (layered over the shipped defaults) and --print-config, as every command
+    that reads a cell description takes them; `palletizer.cli.main` acts on --print-config."""
+    p.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help=help_text
+        or "cell description TOML holding only the keys to change, layered over the shipped "
+        "cellspec/data/cell.toml (default: that file alone)",
+    )
+    add_print_config(p)
+
+
+def add_print_config(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--print-config",
+        action="store_true",
+        help="print the merged cell description (--config over the defaults) as TOML and exit",
+    )

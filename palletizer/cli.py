@@ -1,9 +1,12 @@
 """`palletizer`: the command line. One function per subcommand, registered in `SUBCOMMANDS`.
 
     palletizer plan [--config FILE] [--boxes N] [--json] [--plot FILE.png]
-    palletizer emulator [--config FILE] [--host H] [--port P] [--speed FACTOR|max]
-    palletizer hmi [--host H] [--port P] home|teach|move|grip|release|run|status|reset
+    palletizer emulator [--config FILE] [--host H] [--port P] [--unit N] [--speed FACTOR|max]
+    palletizer hmi home|teach|move|grip|release|run|status|reset [--host H] [--port P] ...
     palletizer demo [--boxes N] [--speed FACTOR|max] [--json]
+
+Every command that reads a cell description takes `--config FILE` (only the keys to change,
+layered over the shipped defaults) and `--print-config` (print the merged result as TOML).
 
 To add a subcommand: write ``_add_<name>(sub)`` (declares its arguments and sets
 ``func=_run_<name>``) and ``_run_<name>(args) -> int``, and add the adder to `SUBCOMMANDS`.
@@ -21,8 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cellspec.errors import PalletizerError
-from cellspec.loader import load_cell
-from palletizer.args import boxes, speed_factor
+from cellspec.loader import load_cell, to_toml
+from palletizer.args import add_config_options, add_print_config, boxes, speed_factor
 
 
 def _add_plan(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -32,8 +35,7 @@ def _add_plan(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         description="Print the job: per box the six points in distance (mm) and pulse "
         "coordinates, per segment the axis moves and frequencies (eqs. 17-18).",
     )
-    p.add_argument("--config", type=Path, default=None, help="cell description TOML "
-                   "(default: the packaged cellspec/data/cell.toml)")  # fmt: skip
+    add_config_options(p)
     p.add_argument("--boxes", type=boxes, default=None,
                    help="plan boxes 1..N (default: the whole pallet pattern)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the job as JSON")
@@ -72,6 +74,11 @@ class _Delegated:
     def add(self, sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         p = sub.add_parser(self.name, help=self.help, description=self.description)
         importlib.import_module(self.module).add_arguments(p)
+        if (
+            "--config" in p._option_string_actions
+            and "--print-config" not in p._option_string_actions
+        ):
+            add_print_config(p)  # every command that reads a cell description can show it
         p.set_defaults(func=self)
 
     def __call__(self, args: argparse.Namespace) -> int:
@@ -107,8 +114,9 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--boxes", type=boxes, default=None,
                    help="boxes 1..N (default: the whole pallet, 27)")  # fmt: skip
     p.add_argument("--speed", type=speed_factor, default=None, metavar="FACTOR|max",
-                   help="virtual time per wall time (default: max)")  # fmt: skip
-    p.add_argument("--config", type=Path, default=None, help="cell description TOML")
+                   help="virtual time per wall time, e.g. 1 (real time) or 10; 'max' (also "
+                   "spelled 'free', the default) runs as fast as this machine allows")  # fmt: skip
+    add_config_options(p)
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=_run_demo)
 
@@ -143,6 +151,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
+        if getattr(args, "print_config", False):
+            desc = load_cell(args.config)
+            if args.command in ("emulator", "demo"):  # they build a cell: check its sections too
+                from emulator.cell.config import emulator_config
+
+                emulator_config(desc)
+            sys.stdout.write(to_toml(desc.document))
+            return 0
         return func(args)
     except PalletizerError as exc:
         print(f"palletizer {args.command}: error: {exc}", file=sys.stderr)
@@ -150,6 +166,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         print(f"palletizer {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C outside a command's own handling (e.g. while starting)
+        print(f"palletizer {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -116,26 +116,36 @@ class DemoSummary:
     largest_place_error_pls: dict[str, float]  # at each box's release
     largest_arrival_spread_ms: float
     scan_period_ms: float
+    inp_window_pls: int  # the drives' PA10 (largest over the four)
     speed: str
     modbus_requests: int
 
     def to_text(self) -> str:
-        err = "  ".join(f"{a} {v:.2f}" for a, v in self.largest_error_pls.items())
-        place = "  ".join(f"{a} {v:.2f}" for a, v in self.largest_place_error_pls.items())
+        """The summary for a reader who has not seen the source: each figure says what it
+        measures, in what unit, and what bounds it."""
+        err = ", ".join(f"{a} {v:.1f}" for a, v in self.largest_error_pls.items())
+        place = ", ".join(f"{a} {v:.2f}" for a, v in self.largest_place_error_pls.items())
+        scan = f"{self.scan_period_ms:g} ms"
         return "\n".join(
             [
-                f"boxes placed            {self.boxes_placed} of {self.boxes_planned} "
-                f"(PLC counter D500; the cell saw {self.boxes_put_down} put down)",
-                f"homing                  {self.homing_s:.3f} s simulated",
-                f"job                     {self.job_s:.3f} s simulated, "
+                f"boxes placed: {self.boxes_placed} of {self.boxes_planned} by the PLC's counter "
+                f"(D500, read over Modbus); the cell saw {self.boxes_put_down} put down",
+                f"homing: {self.homing_s:.3f} s of simulated time",
+                f"job: {self.job_s:.3f} s of simulated time from homed to the last move, "
                 f"{self.cycle_s_per_box:.3f} s per box",
-                f"wall time               {self.wall_s:.3f} s "
-                f"({self.sim_per_wall:.1f} simulated s per wall s, speed {self.speed})",
-                f"largest error at done   {err} (command pulses, encoder vs target, INP)",
-                f"largest error at place  {place} (at each release)",
-                f"largest arrival spread  {self.largest_arrival_spread_ms:.3f} ms "
-                f"(scan {self.scan_period_ms:g} ms)",
-                f"Modbus requests served  {self.modbus_requests}",
+                f"wall time: {self.wall_s:.3f} s, {self.sim_per_wall:.1f} simulated s per wall s "
+                f"(speed {self.speed}{': as fast as this machine runs' * (self.speed == 'max')})",
+                f"largest error when a move was reported done (encoder vs target, command "
+                f"pulses): {err}; inside the drive's in-position window PA10 = "
+                f"{self.inp_window_pls} pulses (INP), plus what the motor moves between the "
+                f"PLC reading INP at the start of a scan and reporting done at its end "
+                f"(one scan, {scan})",
+                f"largest error at each box's release (encoder vs the box's place, command "
+                f"pulses): {place}; the motor settles on after INP",
+                f"largest spread of the axes' arrival times within one linked move: "
+                f"{self.largest_arrival_spread_ms:.3f} ms (measured to the scan, {scan}; "
+                "eqs. 17-18 make the axes arrive together)",
+                f"Modbus requests served: {self.modbus_requests}",
             ]
         )
 
@@ -190,6 +200,7 @@ async def run_demo(
         largest_place_error_pls=place_err,
         largest_arrival_spread_ms=observer.largest_spread_ns / 1e6,
         scan_period_ms=cell.scan_period_ns / 1e6,
+        inp_window_pls=max(d.params.pa10 for d in cell.drives.values()),
         speed="max" if speed is None else f"{speed:g}x",
         modbus_requests=server.requests_served,
     )

@@ -1,7 +1,7 @@
 """`palletizer emulator`: the cell, paced against the wall clock, serving Modbus TCP.
 
     palletizer emulator [--config FILE] [--host H] [--port P] [--speed FACTOR|max]
-                        [--program FILE.il] [--station N]
+                        [--program FILE.il] [--unit N]
 
 Ctrl-C (SIGINT) or SIGTERM stops it cleanly: the listening socket closes, open connections
 are closed, and the process exits 0.
@@ -32,9 +32,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default=DEFAULT_HOST, help=f"listen address (default {DEFAULT_HOST})")
     p.add_argument("--port", type=whole_number("--port", low=0, high=65535), default=DEFAULT_PORT,
                    help=f"Modbus TCP port (default {DEFAULT_PORT}; 0 = any free port)")  # fmt: skip
-    p.add_argument("--station", type=whole_number("--station", low=1, high=247),
-                   default=DEFAULT_STATION,
-                   help=f"Modbus station number 1-247 (default {DEFAULT_STATION})")  # fmt: skip
+    p.add_argument("--unit", dest="station", metavar="UNIT",
+                   type=whole_number("--unit", low=1, high=247), default=DEFAULT_STATION,
+                   help=f"Modbus unit id (station number) 1-247 to answer besides 0 and 255, "
+                   f"as `palletizer hmi --unit` (default {DEFAULT_STATION})")  # fmt: skip
     p.add_argument("--speed", type=speed_factor, default=1.0, metavar="FACTOR|max",
                    help="virtual time per wall time (default 1); 'max' runs free")  # fmt: skip
 

@@ -16,7 +16,10 @@ HMI_OPERATIONS = ["home", "teach", "move", "grip", "release", "run", "status", "
     ("args", "mentions"),
     [
         ((), ["plan", "emulator", "hmi", "demo"]),
-        (("emulator",), ["--config", "--program", "--host", "--port", "--station", "--speed"]),
+        (
+            ("emulator",),
+            ["--config", "--program", "--host", "--port", "--unit", "--speed", "--print-config"],
+        ),
         (("hmi",), ["--host", "--port", "--unit", "--timeout", *HMI_OPERATIONS]),
         (("demo",), ["--boxes", "--speed", "--config", "--json"]),
     ],

@@ -12,7 +12,7 @@ PALLETIZER = shutil.which("palletizer")
 SUMMARY_FIELDS = {
     "boxes_planned", "boxes_placed", "boxes_put_down", "homing_s", "job_s", "cycle_s_per_box",
     "wall_s", "sim_per_wall", "largest_error_pls", "largest_place_error_pls",
-    "largest_arrival_spread_ms", "scan_period_ms", "speed", "modbus_requests",
+    "largest_arrival_spread_ms", "scan_period_ms", "inp_window_pls", "speed", "modbus_requests",
 }  # fmt: skip
 AXES = {"x", "y", "z", "w"}
 TEXT_LABELS = [
@@ -20,9 +20,9 @@ TEXT_LABELS = [
     "homing",
     "job",
     "wall time",
-    "largest error at done",
-    "largest error at place",
-    "largest arrival spread",
+    "largest error when a move was reported done (encoder vs target, command pulses)",
+    "largest error at each box's release (encoder vs the box's place, command pulses)",
+    "largest spread of the axes' arrival times within one linked move",
     "Modbus requests served",
 ]
 
@@ -56,8 +56,10 @@ def test_demo_text_prints_the_summary_lines() -> None:
     done = demo("--boxes", "1")
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
-    assert [ln.split("  ")[0] for ln in lines] == TEXT_LABELS
+    assert [ln.split(":")[0] for ln in lines] == TEXT_LABELS
     assert lines[0].split()[2:5] == ["1", "of", "1"]
+    # the in-position window is named with its parameter and value (PA10's default, 100)
+    assert "in-position window PA10 = 100 pulses" in lines[4]
     assert "the cell saw 1 put down" in lines[0]
     assert "speed max" in lines[3]
     assert "1/1 boxes" in done.stderr  # the progress bar, one line per box when not a tty

@@ -36,3 +36,71 @@ def test_good_flags_parse() -> None:
     args = build_parser().parse_args(["hmi", "--port", "65535", "--timeout", "0.5", "run",
                                       "--boxes", "27"])  # fmt: skip
     assert (args.port, args.timeout, args.boxes, args.operation) == (65535, 0.5, 27, "run")
+
+
+@pytest.mark.parametrize("value", ["-1", "256", "999", "one"])
+def test_unit_outside_0_255_exits_2_in_one_line(
+    value: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exited:
+        main(["hmi", "status", "--unit", value])
+    assert exited.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument --unit: --unit {value!r}" in err or f"--unit {value}: must be 0-255" in err
+    assert "Traceback" not in err
+
+
+def test_connection_options_after_the_operation_win() -> None:
+    from palletizer.cli import build_parser
+
+    parse = build_parser().parse_args
+    after = parse(["hmi", "home", "--port", "5021", "--unit", "0", "--host", "10.0.0.2"])
+    assert (after.host, after.port, after.unit, after.timeout) == ("10.0.0.2", 5021, 0, 3.0)
+    before = parse(["hmi", "--port", "5022", "--timeout", "2", "status"])
+    assert (before.host, before.port, before.unit, before.timeout) == ("127.0.0.1", 5022, 1, 2.0)
+    both = parse(["hmi", "--port", "5022", "run", "--port", "5023"])
+    assert both.port == 5023
+
+
+OPERATION_OPTIONS = {
+    "home": [], "teach": [], "grip": [], "release": [], "reset": [],
+    "move": ["--config", "--print-config"],
+    "run": ["--boxes", "--config", "--print-config", "--resume"],
+    "status": ["--boxes", "--config", "--print-config"],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("operation", sorted(OPERATION_OPTIONS))
+def test_each_operation_has_its_own_help(
+    operation: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exited:
+        main(["hmi", operation, "--help"])
+    assert exited.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"usage: palletizer hmi {operation} ")
+    head, _, options = out.partition("options:")
+    description = head.split("\n\n", 1)[1].strip()
+    assert len(description) > 40  # a sentence of its own, not just the usage line
+    for flag in ["--host", "--port", "--unit", "--timeout", *OPERATION_OPTIONS[operation]]:
+        assert flag in options, flag
+
+
+def test_emulator_unit_is_the_station_1_247(capsys: pytest.CaptureFixture[str]) -> None:
+    from palletizer.cli import build_parser
+
+    assert build_parser().parse_args(["emulator", "--unit", "7"]).station == 7
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["emulator", "--unit", "0"])
+    assert "--unit 0: must be 1-247" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["emulator", "--station", "1"])  # one name for one thing
+
+
+def test_speed_free_is_documented_as_max(capsys: pytest.CaptureFixture[str]) -> None:
+    from palletizer.cli import build_parser
+
+    assert build_parser().parse_args(["demo", "--speed", "free"]).speed is None
+    with pytest.raises(SystemExit):
+        main(["demo", "--help"])
+    assert "'free'" in " ".join(capsys.readouterr().out.split())
