@@ -1,9 +1,9 @@
 """`palletizer emulator`: the cell, paced against the wall clock, serving Modbus TCP.
 
     palletizer emulator [--config FILE] [--host H] [--port P] [--speed FACTOR|max]
-                        [--program FILE.il] [--station N] [--allow-from CIDR[,CIDR]]
+                        [--program FILE.il] [--unit N] [--allow-from CIDR[,CIDR]]
                         [--read-only] [--writable contract|all] [--idle-timeout S]
-                        [--max-connections N]
+                        [--max-connections N] [--state-dir DIR]
 
 Ctrl-C (SIGINT), SIGTERM or SIGHUP stops it cleanly: the listening socket closes, open
 connections are closed, and the process exits 0. Every flag is bounded and every input file is
@@ -71,10 +71,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help=f"Modbus TCP port (default {DEFAULT_PORT}; 0 = any free port)",
     )
     p.add_argument(
-        "--station",
-        type=whole_number("--station", low=1, high=247),
+        "--unit",
+        dest="station",
+        metavar="UNIT",
+        type=whole_number("--unit", low=1, high=247),
         default=DEFAULT_STATION,
-        help=f"Modbus station number 1-247 (default {DEFAULT_STATION})",
+        help=f"Modbus unit id (station number) 1-247 to answer besides 0 and 255, "
+        f"as `palletizer hmi --unit` (default {DEFAULT_STATION})",
     )
     p.add_argument(
         "--speed",
