@@ -20,6 +20,7 @@ from typing import Any
 
 from cellspec.description import CellDescription
 from cellspec.loader import load_cell
+from emulator.cell.faults import LineFaults
 from emulator.drive.mrj4a import MRJ4A
 from emulator.mechanics.robot import Robot, joint_to_enc_linear, joint_to_enc_rotary
 from emulator.plc.cpu import FX3UCpu
@@ -105,6 +106,8 @@ class Cell:
         self.cpu.load_program(text, file=program_file)
         self.cpu.run()
         self._bind()
+        channel_axes = tuple(sorted(("x", "y", "z"), key=self.io.channel))
+        self.line_faults = LineFaults(channel_axes)  # type: ignore[arg-type]
 
     # ---- construction ----
     def _place_start(self) -> None:
@@ -310,10 +313,12 @@ class Cell:
             self._drive_inputs(key)
         (d0, s0), (d1, s1), (d2, s2) = self._channel_drive
         l0, l1, l2 = self.pulse_outputs.advance(dt)
+        fp, rp = pg.advance(dt, dog=sww.dog, pg0=dw.op)
+        if self.line_faults.pending_pls:  # injected: pulses lost on a line (faults.py)
+            l0, l1, l2, fp, rp = self.line_faults.apply(l0, l1, l2, fp, rp)
         d0.advance(dt, l0, _SIGN_ON if y[s0] else _SIGN_OFF)
         d1.advance(dt, l1, _SIGN_ON if y[s1] else _SIGN_OFF)
         d2.advance(dt, l2, _SIGN_ON if y[s2] else _SIGN_OFF)
-        fp, rp = pg.advance(dt, dog=sww.dog, pg0=dw.op)
         dw.advance(dt, fp, rp)
         robot.set_motor_positions(
             dx.position_enc, dy.position_enc, dz.position_enc, dw.position_enc

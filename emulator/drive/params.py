@@ -22,6 +22,7 @@ Z_PHASE_WIDTH_ENC = 1  # OP window width at each whole revolution (R, see docs/d
 
 AL_COMMAND_FREQUENCY = 0x35  # AL.35 (HW, R)
 AL_ERROR_EXCESSIVE = 0x52  # AL.52 (HW, R)
+AL_ENCODER = 0x20  # AL.20 encoder normal communication error 1 (R: injected fault only)
 AL_PARAMETER = 0x37  # not raised: parameters are validated when set (docs/drive.md)
 WARN_FORCED_STOP = 0xE6  # AL.E6 (HW, R)
 WARN_STROKE_END = 0x99  # AL.99 (HW, R)

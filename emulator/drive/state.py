@@ -14,7 +14,7 @@ from enum import Enum
 from typing import Any
 
 from cellspec.errors import StateError
-from emulator.drive.params import AL_COMMAND_FREQUENCY, DriveParams
+from emulator.drive.params import AL_COMMAND_FREQUENCY, AL_ENCODER, DriveParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,12 +57,14 @@ TRANSITIONS: dict[tuple[DriveState, DriveEvent], DriveState] = {
     (_S.READY, _E.SERVO_ON): _S.SERVO_ON,
     (_S.READY, _E.EM2_OPEN): _S.FORCED_STOP,
     (_S.READY, _E.POWER_OFF): _S.OFF,
+    (_S.READY, _E.ALARM): _S.ALARM,  # injected faults only (raise_alarm, set_encoder_error)
     (_S.SERVO_ON, _E.SERVO_OFF): _S.READY,
     (_S.SERVO_ON, _E.EM2_OPEN): _S.FORCED_STOP,
     (_S.SERVO_ON, _E.ALARM): _S.ALARM,
     (_S.SERVO_ON, _E.POWER_OFF): _S.OFF,
     (_S.FORCED_STOP, _E.EM2_CLOSE): _S.READY,
     (_S.FORCED_STOP, _E.POWER_OFF): _S.OFF,
+    (_S.FORCED_STOP, _E.ALARM): _S.ALARM,  # injected faults only
     (_S.ALARM, _E.RESET): _S.READY,
     (_S.ALARM, _E.POWER_OFF): _S.OFF,
 }
@@ -143,6 +145,7 @@ class DriveStateMachine:
     _out: tuple[bool, bool, bool, bool] | None
     _rest: object = object()  # never an outputs() tuple until advance() finds it at rest
     _dir: int
+    _encoder_error = False  # fault condition, not drive state (snapshot() leaves it out)
 
     def _written(self) -> None:
         """Something other than advance() writes the drive: drop advance()'s caches."""
@@ -225,6 +228,9 @@ class DriveStateMachine:
         s = self._s
         if s.alarm == AL_COMMAND_FREQUENCY and s.over_frequency:
             return False  # the input is still too fast
+        if self._encoder_error:
+            s.alarm = AL_ENCODER  # the encoder still does not answer: that alarm stays
+            return False
         self._fire(_E.RESET)
         s.alarm = None
         return True
@@ -241,6 +247,25 @@ class DriveStateMachine:
         s.cum_command_pls = 0
         s.feedback_origin_enc = math.floor(s.position_f + 0.5)
         self._settle()
+        if self._encoder_error:
+            self._raise_alarm(AL_ENCODER)
+
+    # ---- injected faults (protocols/faults.py lists them; not part of snapshot()) --------
+    def raise_alarm(self, code: int) -> None:
+        """Fault: the drive detects alarm `code` now (any powered state; the first alarm is
+        kept, as the display shows it). RES clears it: its cause is gone at once."""
+        if self._s.state is _S.OFF:
+            raise StateError(f"{self._tag()}raise_alarm: the drive is not powered")
+        if self._s.state is not _S.ALARM:
+            self._raise_alarm(code)
+
+    def set_encoder_error(self, on: bool) -> None:
+        """Fault: the encoder stops answering (on) or answers again. While the fault is on
+        the drive is in AL.20 (raised at once, and again after power-on) and RES cannot clear it;
+        the motor coasts to a stop as with any alarm."""
+        self._encoder_error = on
+        if on and self._s.state not in (_S.OFF, _S.ALARM):
+            self._raise_alarm(AL_ENCODER)
 
     def place_shaft(self, position_enc: int) -> None:
         """Put the motor shaft at `position_enc` (where the machine stood when the cell was

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from cellspec.description import Axes, Geometry, LinearAxis, RotaryAxis
@@ -23,6 +23,7 @@ from cellspec.errors import ConfigError, StateError
 from emulator.drive.params import ENCODER_PULSES_PER_REV  # the motors' encoders
 
 AXIS_NAMES = ("x", "y", "z", "w")
+SWITCH_NAMES = ("dog", "limit_min", "limit_max")  # the fields of SwitchStates
 # Default placement in Z-phase pitches (one motor revolution, in joint units), all R; see
 # docs/drive.md "Switch placement". The DOG spans −0.1..+0.4 pitch around joint 0 (x, 20 mm
 # lead: −2..+8 mm): from the far side a DSZR at 50 kHz with 10,000 pls/rev lags 0.135 pitch
@@ -164,6 +165,7 @@ class Robot:
         self.switch_states: tuple[SwitchStates, SwitchStates, SwitchStates, SwitchStates]
         """x, y, z, w switch states for the current shaft positions (the cell reads them
         every scan); `switches()` is the same by axis name."""
+        self._stuck: dict[tuple[int, str], bool] = {}  # fault: (axis, switch) held at a level
         self._rebase()
 
     # ---- transmissions -----------------------------------------------------------------
@@ -190,6 +192,9 @@ class Robot:
             cuts = self._cuts[k]
             bands.append(max((c for c in cuts if c <= enc), default=-math.inf))
             bands.append(min((c for c in cuts if c > enc), default=math.inf))
+        if self._stuck:
+            for (k, name), level in self._stuck.items():
+                states[k] = replace(states[k], **{name: level})
         self.switch_states = (states[0], states[1], states[2], states[3])
         self._bands = tuple(bands)
 
@@ -275,6 +280,22 @@ class Robot:
         released = self._s.held_box
         self._s.gripper_closed, self._s.held_box = False, None
         return released
+
+    def stick_switch(self, axis: str, switch: str, level: bool | None) -> None:
+        """Fault: hold one switch (`dog`, `limit_min`, `limit_max` of axis x, y, z or w) at
+        `level` (True = actuated) whatever the joint does, or free it again (None). A fault
+        condition, like a broken cable: snapshot() keeps the robot's state, not it."""
+        if axis not in AXIS_NAMES or switch not in SWITCH_NAMES:
+            raise StateError(
+                f"robot: no switch {axis}_{switch} (axes {', '.join(AXIS_NAMES)}; "
+                f"switches {', '.join(SWITCH_NAMES)})"
+            )
+        key = (AXIS_NAMES.index(axis), switch)
+        if level is None:
+            self._stuck.pop(key, None)
+        else:
+            self._stuck[key] = level
+        self._rebase()
 
     # ---- snapshot ----------------------------------------------------------------------
     def snapshot(self) -> dict[str, Any]:
