@@ -4,6 +4,7 @@
     palletizer emulator [--config FILE] [--host H] [--port P] [--speed FACTOR|max]
     palletizer hmi [--host H] [--port P] home|teach|move|grip|release|run|status|reset
     palletizer demo [--boxes N] [--speed FACTOR|max] [--json]
+    palletizer fault [--broker HOST:PORT] drive|switch|encoder|power|estop|pulse ...
 
 To add a subcommand: write ``_add_<name>(sub)`` (declares its arguments and sets
 ``func=_run_<name>``) and ``_run_<name>(args) -> int``, and add the adder to `SUBCOMMANDS`.
@@ -96,6 +97,15 @@ _HMI = _Delegated(
     "(docs/register-map.md) over Modbus TCP; works against a real FX3U with that program.",
 )
 
+_FAULT = _Delegated(
+    "fault",
+    "palletizer.fault_cmd",
+    "run_fault",
+    help="inject a fault into a running cell over MQTT (needs --allow-faults there)",
+    description="Publish a fault command (docs/services.md, fault injection) to a cell "
+    "started with --mqtt and --allow-faults, and print its answer.",
+)
+
 
 def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
@@ -125,6 +135,7 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]
     _EMULATOR.add,
     _HMI.add,
     _add_demo,
+    _FAULT.add,
 )
 
 

@@ -2,6 +2,7 @@
 
     palletizer emulator [--config FILE] [--host H] [--port P] [--speed FACTOR|max]
                         [--program FILE.il] [--station N]
+                        [--mqtt HOST:PORT [--cell NAME] [--telemetry-hz HZ] [--allow-faults]]
 
 Ctrl-C (SIGINT) or SIGTERM stops it cleanly: the listening socket closes, open connections
 are closed, and the process exits 0.
@@ -20,6 +21,7 @@ from cellspec.errors import ConfigError
 from cellspec.loader import load_cell
 from emulator.cell import Cell
 from palletizer.args import speed_factor, whole_number
+from palletizer.mqtt_args import add_mqtt_arguments, mqtt_edge
 from protocols.modbus_server import DEFAULT_HOST, DEFAULT_PORT, DEFAULT_STATION, serve
 from protocols.pacing import CellRuntime, precise_event_loop
 
@@ -37,6 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"Modbus station number 1-247 (default {DEFAULT_STATION})")  # fmt: skip
     p.add_argument("--speed", type=speed_factor, default=1.0, metavar="FACTOR|max",
                    help="virtual time per wall time (default 1); 'max' runs free")  # fmt: skip
+    add_mqtt_arguments(p)
 
 
 def build_cell(config: Path | None, program: Path | None) -> Cell:
@@ -55,7 +58,7 @@ def build_cell(config: Path | None, program: Path | None) -> Cell:
     return Cell(desc, program=text, program_file=file)
 
 
-async def _serve_until_signal(runtime: CellRuntime, args: argparse.Namespace) -> None:
+async def _serve_until_signal(runtime: CellRuntime, args: argparse.Namespace, cell: Cell) -> None:
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -74,11 +77,21 @@ async def _serve_until_signal(runtime: CellRuntime, args: argparse.Namespace) ->
         name="emulator",
     )  # fmt: skip
     waiter = asyncio.create_task(stop.wait(), name="stop-signal")
-    done, _ = await asyncio.wait({task, waiter}, return_when=asyncio.FIRST_COMPLETED)
-    for t in (task, waiter):
+    tasks = {task, waiter}
+    edge = mqtt_edge(args, cell, service="emulator")
+    if edge is not None:
+        tasks.add(asyncio.create_task(edge.run(), name="mqtt"))
+    done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    for t in tasks:
         t.cancel()
-    with contextlib.suppress(asyncio.CancelledError):
-        await task
+    for t in tasks:
+        with contextlib.suppress(asyncio.CancelledError):
+            await t
+    if edge is not None:
+        s = edge.stats
+        print(f"palletizer emulator: MQTT telemetry: {s.published} published, {s.dropped} "
+              f"dropped, {s.connects} connections; faults: {s.faults_applied} applied, "
+              f"{s.faults_refused} refused", flush=True)  # fmt: skip
     if task in done and task.exception() is not None:
         raise task.exception()  # type: ignore[misc]
 
@@ -88,7 +101,7 @@ def run_emulator(args: argparse.Namespace) -> int:
     runtime = CellRuntime(cell, speed=args.speed)
     try:
         with asyncio.Runner(loop_factory=precise_event_loop) as runner:
-            runner.run(_serve_until_signal(runtime, args))
+            runner.run(_serve_until_signal(runtime, args, cell))
     except OSError as exc:
         print(f"palletizer emulator: error: cannot listen on {args.host}:{args.port}: {exc}",
               file=sys.stderr)  # fmt: skip
