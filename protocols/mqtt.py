@@ -29,6 +29,7 @@ from typing import Any, Protocol
 
 import aiomqtt
 
+from cellspec.errors import PalletizerError
 from protocols import faults
 
 log = logging.getLogger(__name__)
@@ -178,7 +179,7 @@ class MqttEdge:
                     f"fault/{path}: refused: faults are off (start the service with --allow-faults)"
                 )
             done = faults.apply(self.fault_target, cmd)
-        except faults.FaultError as exc:
+        except PalletizerError as exc:  # refused, or the device said no: answer, go on
             self.stats.faults_refused += 1
             answer = faults.reply(path, payload, error=str(exc))
             log.warning("%s", exc)
@@ -219,6 +220,7 @@ class MqttEdge:
         last = self._last.get(topic)
         if last is not None and _same_apart_from_time(last, payload):
             return
+        _raise_if_cancelling()  # stopping: the connection may be gone, that is no outage
         client = self._client
         if client is None:
             if counted:
