@@ -4,7 +4,7 @@
     palletizer hmi teach                  # read the current pulse coordinates (as TOML)
     palletizer hmi move X Y Z [W]         # linked absolute move (w follows y if omitted)
     palletizer hmi grip | release
-    palletizer hmi run [--boxes N] [--config FILE]
+    palletizer hmi run [--boxes N] [--config FILE] [--home] [--json]
     palletizer hmi status
     palletizer hmi reset
 
@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import json
 import sys
+import time
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 
@@ -55,6 +57,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     run = ops.add_parser("run", help="run a pallet job (home first)")
     run.add_argument("--boxes", type=boxes, default=None, help="boxes 1..N (default: all)")
     run.add_argument("--config", type=Path, default=None, help="cell description TOML")
+    run.add_argument("--home", action="store_true", help="home all axes first")
+    run.add_argument("--json", action="store_true",
+                     help="no progress bar; print the summary as one JSON object")  # fmt: skip
     ops.add_parser("status", help="show the PLC's status, alarms and positions")
     ops.add_parser("reset", help="reset alarms (once their cause is gone)")
 
@@ -99,7 +104,27 @@ async def _release(plc: PlcClient, args: argparse.Namespace) -> None:
 
 async def _run(plc: PlcClient, args: argparse.Namespace) -> None:
     job = plan_job(load_cell(args.config), boxes=args.boxes)
-    result = await run_job(plc, job, on_progress=ProgressBar())
+    t0 = time.monotonic()
+    if args.home:
+        await plc.home()
+    homed_s = time.monotonic() - t0
+    result = await run_job(plc, job, on_progress=None if args.json else ProgressBar())
+    if args.json:  # the keys `palletizer demo --json` shares; the rest is what Modbus shows
+        summary = {
+            "boxes_planned": result.boxes_planned,
+            "boxes_placed": result.boxes_placed_plc,
+            "moves": result.moves,
+            "homing_wall_s": round(homed_s, 3),
+            "job_wall_s": round(result.wall_s, 3),
+            "wall_s": round(time.monotonic() - t0, 3),
+            "largest_planned_spread_s": result.largest_planned_spread_s,
+        }
+        print(json.dumps(summary))
+        if result.boxes_placed_plc != result.boxes_planned:
+            raise HmiError(
+                f"job ended with {result.boxes_placed_plc} of {result.boxes_planned} boxes placed"
+            )
+        return
     print(
         f"job done: {result.boxes_placed_plc} of {result.boxes_planned} boxes placed "
         f"(PLC counter), {result.moves} moves, {result.wall_s:.1f} s"
