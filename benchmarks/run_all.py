@@ -44,6 +44,8 @@ def main() -> None:
     run("27-box cell job, free-running (issue 3)",
         [py, str(HERE / "bench_cell.py"), "--no-profile", *boxes])  # fmt: skip
     run("Modbus throughput and latency (issue 4)", [py, str(HERE / "bench_modbus.py"), *quick])
+    run("MQTT telemetry: cost to the cell, messages/s, broker CPU (issue 10)",
+        [py, str(HERE / "bench_mqtt.py"), *quick])  # fmt: skip
     out = run(
         "demo at --speed max (issue 4)",
         [py, "-m", "palletizer.cli", "demo", "--json", *(["--boxes", "9"] if args.quick else [])],
