@@ -4,6 +4,7 @@
     palletizer emulator [--config FILE] [--host H] [--port P] [--unit N] [--speed FACTOR|max]
     palletizer hmi home|teach|move|grip|release|run|status|reset [--host H] [--port P] ...
     palletizer demo [--boxes N] [--speed FACTOR|max] [--json]
+    palletizer fault [--broker HOST:PORT] drive|switch|encoder|power|estop|pulse ...
 
 Every command that reads a cell description takes `--config FILE` (only the keys to change,
 layered over the shipped defaults) and `--print-config` (print the merged result as TOML).
@@ -26,7 +27,7 @@ from types import ModuleType
 from cellspec.errors import PalletizerError
 from cellspec.loader import load_cell, to_toml
 from hmi.plan import job_to_dict, job_to_text, plan_job
-from palletizer import hmi_cmd, serve
+from palletizer import fault_cmd, hmi_cmd, serve
 from palletizer.args import add_config_options, add_print_config, boxes, speed_factor
 from palletizer.demo import demo_main
 
@@ -104,6 +105,15 @@ _HMI = _Delegated(
     "(docs/register-map.md) over Modbus TCP; works against a real FX3U with that program.",
 )
 
+_FAULT = _Delegated(
+    "fault",
+    fault_cmd,
+    "run_fault",
+    help="inject a fault into a running cell over MQTT (needs --allow-faults there)",
+    description="Publish a fault command (docs/services.md, fault injection) to a cell "
+    "started with --mqtt and --allow-faults, and print its answer.",
+)
+
 
 def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
@@ -132,6 +142,7 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]
     _EMULATOR.add,
     _HMI.add,
     _add_demo,
+    _FAULT.add,
 )
 
 

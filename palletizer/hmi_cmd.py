@@ -4,7 +4,7 @@
     palletizer hmi teach                  # read the current pulse coordinates (as TOML)
     palletizer hmi move X Y Z [W]         # linked absolute move (w follows y if omitted)
     palletizer hmi grip | release
-    palletizer hmi run [--boxes N] [--config FILE] [--resume]
+    palletizer hmi run [--boxes N] [--config FILE] [--resume] [--home] [--json]
     palletizer hmi status [--config FILE]
     palletizer hmi reset
 
@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import json
 import signal
 import sys
+import time
 from collections.abc import Awaitable, Callable
 
 from cellspec.loader import load_cell
@@ -117,6 +119,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     run.add_argument("--resume", action="store_true",
                      help="continue an interrupted job from the PLC's box counter D500 "
                      "instead of starting over (which zeroes D500)")  # fmt: skip
+    run.add_argument("--home", action="store_true", help="home all axes first")
+    run.add_argument("--json", action="store_true",
+                     help="no progress bar; print the summary as one JSON object")  # fmt: skip
     st = sub["status"]
     st.add_argument("--boxes", type=boxes, default=None,
                     help="the job's boxes 1..N, to say where it stands (default: all)")  # fmt: skip
@@ -163,6 +168,10 @@ async def _release(plc: PlcClient, args: argparse.Namespace) -> None:
 
 async def _run(plc: PlcClient, args: argparse.Namespace) -> None:
     job = plan_job(load_cell(args.config), boxes=args.boxes)
+    t0 = time.monotonic()
+    if args.home:
+        await plc.home()
+    homed_s = time.monotonic() - t0
     if args.resume:
         st = await plc.status()
         holding = st.flag("st_gripped")
@@ -170,9 +179,26 @@ async def _run(plc: PlcClient, args: argparse.Namespace) -> None:
                                positions_pls=st.positions_pls).finished:  # fmt: skip
             print(f"nothing to resume: {st.boxes_placed} of {len(job.boxes)} boxes placed (D500)")
             return
-    result = await run_job(plc, job, on_progress=ProgressBar(), resume=args.resume)
-    if result.resumed is not None:
+    progress = None if args.json else ProgressBar()
+    result = await run_job(plc, job, on_progress=progress, resume=args.resume)
+    if result.resumed is not None and not args.json:
         print(f"resumed: {result.resumed.describe()}")
+    if args.json:  # the keys `palletizer demo --json` shares; the rest is what Modbus shows
+        summary = {
+            "boxes_planned": result.boxes_planned,
+            "boxes_placed": result.boxes_placed_plc,
+            "moves": result.moves,
+            "homing_wall_s": round(homed_s, 3),
+            "job_wall_s": round(result.wall_s, 3),
+            "wall_s": round(time.monotonic() - t0, 3),
+            "largest_planned_spread_s": result.largest_planned_spread_s,
+        }
+        print(json.dumps(summary))
+        if result.boxes_placed_plc != result.boxes_planned:
+            raise HmiError(
+                f"job ended with {result.boxes_placed_plc} of {result.boxes_planned} boxes placed"
+            )
+        return
     print(
         f"job done: {result.boxes_placed_plc} of {result.boxes_planned} boxes placed "
         f"(PLC counter), {result.moves} moves, {result.wall_s:.1f} s"

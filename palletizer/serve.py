@@ -4,6 +4,7 @@
                         [--program FILE.il] [--unit N] [--allow-from CIDR[,CIDR]]
                         [--read-only] [--writable contract|all] [--idle-timeout S]
                         [--max-connections N] [--state-dir DIR]
+                        [--mqtt HOST:PORT [--cell NAME] [--telemetry-hz HZ] [--allow-faults]]
 
 Ctrl-C (SIGINT), SIGTERM or SIGHUP stops it cleanly: the listening socket closes, open
 connections are closed, and the process exits 0. Every flag is bounded and every input file is
@@ -25,6 +26,7 @@ from pathlib import Path
 from cellspec.loader import load_cell, read_text_file
 from emulator.cell import Cell
 from palletizer.args import seconds_or_off, speed_factor, whole_number
+from palletizer.mqtt_args import add_mqtt_arguments, mqtt_edge
 from protocols.modbus_access import AccessPolicy, WriteScope, parse_networks
 from protocols.modbus_server import (
     DEFAULT_HOST,
@@ -134,6 +136,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help=f"save the latched devices at most every MS ms (default {DEFAULT_INTERVAL_MS}; "
         "and at a clean stop)",
     )
+    add_mqtt_arguments(p)
 
 
 def build_cell(config: Path | None, program: Path | None) -> Cell:
@@ -193,18 +196,28 @@ async def _serve_until_signal(
         name="emulator",
     )  # fmt: skip
     waiter = asyncio.create_task(stop.wait(), name="stop-signal")
+    tasks = {task, waiter}
+    edge = mqtt_edge(args, cell, service="emulator")
+    if edge is not None:
+        tasks.add(asyncio.create_task(edge.run(), name="mqtt"))
     saver = None
     if store is not None:
         saver = asyncio.create_task(store.run(cell), name="state-store")
-    done, _ = await asyncio.wait({task, waiter}, return_when=asyncio.FIRST_COMPLETED)
-    for t in (task, waiter):
+    done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    for t in tasks:
         t.cancel()
-    with contextlib.suppress(asyncio.CancelledError):
-        await task
+    for t in tasks:
+        with contextlib.suppress(asyncio.CancelledError):
+            await t
     if saver is not None:  # after the server: its last writes are in the final save
         saver.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await saver
+    if edge is not None:
+        st = edge.stats
+        print(f"palletizer emulator: MQTT telemetry: {st.published} published, {st.dropped} "
+              f"dropped, {st.connects} connections; faults: {st.faults_applied} applied, "
+              f"{st.faults_refused} refused", flush=True)  # fmt: skip
     if task in done and task.exception() is not None:
         raise task.exception()  # type: ignore[misc]
 

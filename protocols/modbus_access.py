@@ -38,7 +38,7 @@ class WriteScope(enum.Enum):
 
 
 def contract_addresses() -> dict[Table, frozenset[int]]:
-    """Modbus addresses of every HMI → PLC entry of the register contract.
+    """Modbus addresses of every entry of the register contract the HMI writes (HMI → PLC, and both ways).
 
     Commands (M10-M16) as coils; targets D100-D107, frequencies D200-D207 and the box count
     D500 (the HMI zeroes it when a job starts) as holding registers. The packed M registers
@@ -47,7 +47,7 @@ def contract_addresses() -> dict[Table, frozenset[int]]:
     coils: set[int] = set()
     registers: set[int] = set()
     for entry in contract.ENTRIES:
-        if entry.direction is not contract.Direction.HMI_TO_PLC:
+        if entry.direction not in (contract.Direction.HMI_TO_PLC, contract.Direction.BOTH):
             continue
         if entry.device.startswith("M"):
             coils.add(bit_address(entry.device))

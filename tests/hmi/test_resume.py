@@ -21,7 +21,7 @@ from hmi.links import LockstepLink
 from hmi.plan import Job, plan_job
 from hmi.resume import locate
 
-PA10_PLS = 100  # MR-J4-A in-position range default (HARDWARE.md)
+PA10_PLS = 100  # MR-J4-A in-position range default (docs/hardware.md#mr-j4-a)
 BOXES = 2
 
 
