@@ -38,7 +38,7 @@ class WriteScope(enum.Enum):
 
 
 def contract_addresses() -> dict[Table, frozenset[int]]:
-    """Modbus addresses of every entry of the register contract the HMI writes (HMI → PLC, and both ways).
+    """Modbus addresses of the register contract entries the HMI writes (HMI → PLC, both ways).
 
     Commands (M10-M16) as coils; targets D100-D107, frequencies D200-D207 and the box count
     D500 (the HMI zeroes it when a job starts) as holding registers. The packed M registers
