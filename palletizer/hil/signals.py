@@ -28,6 +28,7 @@ from enum import Enum
 from cellspec.errors import DeviceError, PalletizerError
 from emulator.cell import Cell
 from emulator.plc.devices import BIT_KINDS, parse_device
+from emulator.plc.positioning.devices import D_CURRENT, d_block
 from protocols import contract
 
 AXES = ("x", "y", "z", "w")
@@ -80,10 +81,27 @@ def _device(text: str) -> Signal:
         if wide:
             raise SignalError(f"signal {text!r}: ':32' applies to word devices (D, R) only")
         table = "TS" if kind == "T" else "CS" if kind == "C" else kind
-        return Signal(text.upper(), Kind.BIT, "", lambda c: bool(c.memory.get_bit(table, index)))
+        return Signal(text.upper(), Kind.BIT, "", lambda c: bool(c.memory.bit_table(table)[index]))
+    if kind in ("D", "R"):  # (parse_device checked the index: read the table directly)
+        return _word(text.upper(), "", kind, index, wide)
     if wide:
         return Signal(text.upper(), Kind.INT, "", lambda c: c.memory.get_s32(kind, index))
     return Signal(text.upper(), Kind.INT, "", lambda c: c.memory.get_word(kind, index))
+
+
+def _word(name: str, units: str, kind: str, index: int, wide: bool) -> Signal:
+    """A D or R word (16-bit unsigned), or a 32-bit signed pair, low word first."""
+    if wide:
+
+        def s32(c: Cell) -> int:
+            table = c.memory.d if kind == "D" else c.memory.r
+            value = table[index] | table[index + 1] << 16
+            return value - (1 << 32) if value >> 31 else value
+
+        return Signal(name, Kind.INT, units, s32)
+    if kind == "D":
+        return Signal(name, Kind.INT, units, lambda c: int(c.memory.d[index]))
+    return Signal(name, Kind.INT, units, lambda c: int(c.memory.r[index]))
 
 
 def _contract(name: str) -> Signal:
@@ -92,16 +110,20 @@ def _contract(name: str) -> Signal:
     kind, index = ref.kind, ref.index
     if kind == "M":
         return Signal(name, Kind.BIT, "", lambda c: bool(c.memory.m[index]))
-    if entry.words == 2:
-        return Signal(name, Kind.INT, entry.units, lambda c: c.memory.get_s32(kind, index))
-    return Signal(name, Kind.INT, entry.units, lambda c: c.memory.get_word(kind, index))
+    return _word(name, entry.units, kind, index, entry.words == 2)
 
 
 def _output_count(axis: str) -> Callable[[Cell], int]:
     """The running pulse count of the output that drives `axis` (its current value)."""
     if axis == "w":
         return lambda c: c.pg.current_address()  # the FX2N-1PG drives the wrist
-    return lambda c: c.pulse_outputs.current_value(c.io.channel(axis))
+
+    def count(c: Cell) -> int:  # D8340/D8350/D8360 (Y000-Y002), 32-bit, low word first
+        d, first = c.memory.d, d_block(c.io.channel(axis)) + D_CURRENT
+        value = d[first] | d[first + 1] << 16
+        return value - (1 << 32) if value >> 31 else value
+
+    return count
 
 
 def _axis(kind: str, axis: str) -> Signal:
@@ -120,8 +142,10 @@ def _axis(kind: str, axis: str) -> Signal:
         return Signal(name, Kind.BIT, "", lambda c: c.drives[axis].alm)
     if kind == "alarm":
         return Signal(name, Kind.INT, "AL", lambda c: c.drives[axis].alarm or 0)
-    raise SignalError(f"signal {name!r}: unknown per-axis kind {kind!r} (the rule: one of "
-                      f"{', '.join(AXIS_KINDS)})")  # fmt: skip
+    raise SignalError(
+        f"signal {name!r}: unknown per-axis kind {kind!r} (the rule: one of "
+        f"{', '.join(AXIS_KINDS)})"
+    )
 
 
 AXIS_KINDS = ("freq", "pulses", "droop", "enc", "inp", "alm", "alarm")
@@ -167,6 +191,8 @@ def parse_signals(names: Iterable[str]) -> list[Signal]:
 def _parse_one(name: str) -> list[Signal]:
     if name == "tool":
         return _tool()
+    if name in ("tool_x_mm", "tool_y_mm", "tool_z_mm"):
+        return [s for s in _tool() if s.name == name]
     if name in contract.BY_NAME:
         return [_contract(name)]
     m = _AXIS_RE.match(name)

@@ -94,6 +94,24 @@ class Trace:
             if not series or series[-1][1] != value:
                 series.append((now, value))
 
+    def resample(self) -> None:
+        """Record again at the current time, after something wrote the cell between two scans
+        (a command bit the program clears at its next scan still shows, for one scan).
+        Counters keep their value for this interval."""
+        if not self.times_ns or self.times_ns[-1] != self.cell.now_ns:
+            self.sample()
+            return
+        now = self.cell.now_ns
+        for s in self.signals:
+            if s.counter:
+                continue
+            value = s.probe(self.cell)
+            series = self.changes[s.name]
+            if series and series[-1][0] == now:
+                series.pop()
+            if not series or series[-1][1] != value:
+                series.append((now, value))
+
     def attach(self) -> None:
         """Sample at the END of every scan the cell runs, whoever steps it."""
         if not self._attached:
@@ -134,7 +152,7 @@ class Trace:
 
     def rows(self, names: Sequence[str] | None = None) -> list[tuple[int, list[Value]]]:
         """One row per sample time: (time_ns, the values of `names`, default all)."""
-        chosen = [self._known(n) for n in names] if names is not None else list(self.by_name)
+        chosen = [self._known(n) for n in names or [s.name for s in self.signals]]
         cursors = [0] * len(chosen)
         current: list[Value] = [0] * len(chosen)
         out = []

@@ -159,15 +159,18 @@ def plot_png(trace: Trace, path: Path | str, *, title: str = "") -> None:
     positions = [s for s in numeric if s.name.startswith(("enc:", "tool_", "position_"))]
     speeds = [s for s in numeric if s.name.startswith("freq:")]
     others = [s for s in numeric if s not in positions and s not in speeds]
-    panels: list[tuple[str, list[Any]]] = [
-        (label, group)
-        for label, group in (("position", positions), ("speed (Hz)", speeds))
-        if group
-    ] + [(s.name, [s]) for s in others[:6]]
+    by_units: dict[str, list[Any]] = {}
+    for s in positions:  # encoder pulses and millimetres in panels of their own
+        by_units.setdefault(s.units, []).append(s)
+    panels: list[tuple[str, list[Any]]] = [(f"position ({u})", g) for u, g in by_units.items()]
+    if speeds:
+        panels.append(("speed (Hz)", speeds))
+    panels += [(s.name, [s]) for s in others[:6]]
     if bits:
         panels.append(("bits", bits))
-    fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
-                             figsize=(10, 1.2 + 1.8 * len(panels)))  # fmt: skip
+    fig, axes = plt.subplots(
+        len(panels), 1, sharex=True, squeeze=False, figsize=(10, 1.2 + 1.8 * len(panels))
+    )
     rows = trace.rows()
     times = [t / 1e9 for t, _ in rows]
     index = {s.name: i for i, s in enumerate(trace.signals)}
@@ -177,12 +180,18 @@ def plot_png(trace: Trace, path: Path | str, *, title: str = "") -> None:
             for k, s in enumerate(group):
                 ys = [k * 1.5 + (1.0 if r[index[s.name]] else 0.0) for _, r in rows]
                 ax.step(times, ys, where="post", lw=1)
-            ax.set_yticks([k * 1.5 + 0.5 for k in range(len(group))],
-                          [s.name for s in group], fontsize=7)  # fmt: skip
+            ax.set_yticks(
+                [k * 1.5 + 0.5 for k in range(len(group))], [s.name for s in group], fontsize=7
+            )
         else:
             for s in group:
-                ax.step(times, [float(r[index[s.name]]) for _, r in rows], where="post",
-                        lw=1, label=f"{s.name} [{s.units}]" if s.units else s.name)  # fmt: skip
+                ax.step(
+                    times,
+                    [float(r[index[s.name]]) for _, r in rows],
+                    where="post",
+                    lw=1,
+                    label=f"{s.name} [{s.units}]" if s.units else s.name,
+                )
             ax.set_ylabel(label, fontsize=8)
             ax.legend(fontsize=7, loc="upper right")
         for a, b in spans:
