@@ -4,6 +4,8 @@
     palletizer emulator [--config FILE] [--host H] [--port P] [--speed FACTOR|max]
     palletizer hmi [--host H] [--port P] home|teach|move|grip|release|run|status|reset
     palletizer demo [--boxes N] [--speed FACTOR|max] [--json]
+    palletizer scenario FILE... [--junit OUT.xml] [--trace OUT.vcd]
+    palletizer trace --signals A,B,... --vcd FILE [--job [--boxes N] | --scenario FILE]
 
 To add a subcommand: write ``_add_<name>(sub)`` (declares its arguments and sets
 ``func=_run_<name>``) and ``_run_<name>(args) -> int``, and add the adder to `SUBCOMMANDS`.
@@ -95,6 +97,22 @@ _HMI = _Delegated(
     description="The HMI: drives the palletizer program through the register contract "
     "(docs/register-map.md) over Modbus TCP; works against a real FX3U with that program.",
 )
+_SCENARIO = _Delegated(
+    "scenario",
+    "palletizer.hil.scenario_cmd",
+    "run_scenarios",
+    help="run timed scenario files (stimuli, faults, expectations) in virtual time",
+    description="Run scenario TOML files deterministically in virtual time; report each "
+    "expectation with the time it was met; exit 1 if one failed (docs/testing.md).",
+)
+_TRACE = _Delegated(
+    "trace",
+    "palletizer.hil.trace_cmd",
+    "run_trace",
+    help="record signals of a job or a scenario as VCD / CSV / PNG",
+    description="Record the named signals of the virtual cell, once per scan, while it runs "
+    "a pallet job or a scenario; write VCD (GTKWave), CSV or a plot (docs/testing.md).",
+)
 
 
 def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -125,6 +143,8 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]
     _EMULATOR.add,
     _HMI.add,
     _add_demo,
+    _SCENARIO.add,
+    _TRACE.add,
 )
 
 
