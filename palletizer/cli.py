@@ -6,6 +6,7 @@
     palletizer demo [--boxes N] [--speed FACTOR|max] [--json]
     palletizer scenario FILE... [--junit OUT.xml] [--trace OUT.vcd]
     palletizer trace --signals A,B,... --vcd FILE [--job [--boxes N] | --scenario FILE]
+    palletizer web [--port 8080] [--plc-host H --plc-port P | --emulator [--speed F]]
 
 To add a subcommand: write ``_add_<name>(sub)`` (declares its arguments and sets
 ``func=_run_<name>``) and ``_run_<name>(args) -> int``, and add the adder to `SUBCOMMANDS`.
@@ -113,6 +114,14 @@ _TRACE = _Delegated(
     description="Record the named signals of the virtual cell, once per scan, while it runs "
     "a pallet job or a scenario; write VCD (GTKWave), CSV or a plot (docs/testing.md).",
 )
+_WEB = _Delegated(
+    "web",
+    "palletizer.web_cmd",
+    "run_web",
+    help="the live web view: an HMI page over Modbus (home, run, stop, reset, e-stop)",
+    description="Serve the live web view of the cell on HTTP: robot side and top views, "
+    "the pallet, axis positions and speeds, flags, alarms, the Modbus request log.",
+)
 
 
 def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -145,6 +154,7 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]
     _add_demo,
     _SCENARIO.add,
     _TRACE.add,
+    _WEB.add,
 )
 
 
