@@ -44,6 +44,7 @@ def main() -> None:
     run("27-box cell job, free-running (issue 3)",
         [py, str(HERE / "bench_cell.py"), "--no-profile", *boxes])  # fmt: skip
     run("Modbus throughput and latency (issue 4)", [py, str(HERE / "bench_modbus.py"), *quick])
+    run("trace recording cost (issue 11)", [py, str(HERE / "bench_trace.py")])
     out = run(
         "demo at --speed max (issue 4)",
         [py, "-m", "palletizer.cli", "demo", "--json", *(["--boxes", "9"] if args.quick else [])],
