@@ -10,12 +10,26 @@ names follow the contract's entry names so the swap is a re-base.)
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
+from emulator.cell import Cell
+from palletizer.hil.trace import Trace
 from protocols import contract
 
-if TYPE_CHECKING:
-    from palletizer.hil.bench import Bench
+
+class Bench(Protocol):
+    """What the driver needs of its bench (palletizer.hil.bench.Bench; a Protocol here, so the
+    two modules do not import each other)."""
+
+    cell: Cell
+    trace: Trace
+
+    def expect(self, **condition: Any) -> float: ...
+
+    def step(self, scans: int = 1) -> None: ...
+
+    def run_for(self, seconds: float) -> None: ...
+
 
 Pulses4 = tuple[int, int, int, int]
 _INDEX = contract.INDEX
@@ -83,7 +97,7 @@ class LockstepPlc:
 
     def wait_for(self, **condition: object) -> float:
         """Step until a condition holds (the keywords of `Bench.expect`); returns the time."""
-        return self.bench.expect(**condition)  # type: ignore[arg-type]
+        return self.bench.expect(**condition)
 
     def run_for(self, seconds: float) -> None:
         self.bench.run_for(seconds)

@@ -27,7 +27,7 @@ from emulator.pulse_unit.bfm import MAX_SPEED_HZ as PG_MAX_SPEED_HZ
 from palletizer.hil.signals import Kind, Signal, SignalError, parse_signals
 
 Value = bool | int | float
-# FX3U Y000-Y002 and FX2N-1PG both top out at 100 kHz (HARDWARE.md, S): a larger change of a
+# FX3U Y000-Y002 and FX2N-1PG both top out at 100 kHz (the hardware facts, S): a larger change of a
 # current value in one interval is a preset by the program, not pulses.
 MAX_OUTPUT_HZ = max(MAX_FREQ_HZ, PG_MAX_SPEED_HZ)
 

@@ -145,7 +145,7 @@ def test_client_sees_the_estop(emulator_server):
 
 def test_the_docs_example_runs_as_copied(pytester: pytest.Pytester) -> None:
     page = (Path(__file__).resolve().parents[3] / "docs" / "testing.md").read_text("utf-8")
-    begin = page.index("<!-- BEGIN EXAMPLE: tests/test_cell_faults.py -->")
+    begin = page.index("<!-- BEGIN EXAMPLE: test_cell_faults.py -->")
     block = page[begin : page.index("<!-- END EXAMPLE -->")]
     code = block.split("```python\n", 1)[1].rsplit("```", 1)[0]
     pytester.makepyfile(test_cell_faults=code)
