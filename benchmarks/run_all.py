@@ -46,6 +46,7 @@ def main() -> None:
     run("Modbus throughput and latency (issue 4)", [py, str(HERE / "bench_modbus.py"), *quick])
     run("MQTT telemetry: cost to the cell, messages/s, broker CPU (issue 10)",
         [py, str(HERE / "bench_mqtt.py"), *quick])  # fmt: skip
+    run("trace recording cost (issue 11)", [py, str(HERE / "bench_trace.py")])
     out = run(
         "demo at --speed max (issue 4)",
         [py, "-m", "palletizer.cli", "demo", "--json", *(["--boxes", "9"] if args.quick else [])],

@@ -6,6 +6,10 @@
     palletizer demo [--boxes N] [--speed FACTOR|max] [--json]
     palletizer fault [--broker HOST:PORT] drive|switch|encoder|power|estop|pulse ...
 
+    palletizer scenario FILE... [--junit OUT.xml] [--trace OUT.vcd]
+    palletizer trace --signals A,B,... --vcd FILE [--job [--boxes N] | --scenario FILE]
+    palletizer web [--port 8080] [--plc-host H --plc-port P | --emulator [--speed F]]
+
 Every command that reads a cell description takes `--config FILE` (only the keys to change,
 layered over the shipped defaults) and `--print-config` (print the merged result as TOML).
 
@@ -27,9 +31,10 @@ from types import ModuleType
 from cellspec.errors import PalletizerError
 from cellspec.loader import load_cell, to_toml
 from hmi.plan import job_to_dict, job_to_text, plan_job
-from palletizer import fault_cmd, hmi_cmd, serve
+from palletizer import fault_cmd, hmi_cmd, serve, web_cmd
 from palletizer.args import add_config_options, add_print_config, boxes, speed_factor
 from palletizer.demo import demo_main
+from palletizer.hil import scenario_cmd, trace_cmd
 
 
 def _add_plan(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -104,6 +109,30 @@ _HMI = _Delegated(
     description="The HMI: drives the palletizer program through the register contract "
     "(docs/register-map.md) over Modbus TCP; works against a real FX3U with that program.",
 )
+_SCENARIO = _Delegated(
+    "scenario",
+    scenario_cmd,
+    "run_scenarios",
+    help="run timed scenario files (stimuli, faults, expectations) in virtual time",
+    description="Run scenario TOML files deterministically in virtual time; report each "
+    "expectation with the time it was met; exit 1 if one failed (docs/testing.md).",
+)
+_TRACE = _Delegated(
+    "trace",
+    trace_cmd,
+    "run_trace",
+    help="record signals of a job or a scenario as VCD / CSV / PNG",
+    description="Record the named signals of the virtual cell, once per scan, while it runs "
+    "a pallet job or a scenario; write VCD (GTKWave), CSV or a plot (docs/testing.md).",
+)
+_WEB = _Delegated(
+    "web",
+    web_cmd,
+    "run_web",
+    help="the live web view: an HMI page over Modbus (home, run, stop, reset, e-stop)",
+    description="Serve the live web view of the cell on HTTP: robot side and top views, "
+    "the pallet, axis positions and speeds, flags, alarms, the Modbus request log.",
+)
 
 _FAULT = _Delegated(
     "fault",
@@ -143,6 +172,9 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]
     _HMI.add,
     _add_demo,
     _FAULT.add,
+    _SCENARIO.add,
+    _TRACE.add,
+    _WEB.add,
 )
 
 

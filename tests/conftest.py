@@ -3,6 +3,7 @@
 - `e2e`: the test runs the installed `palletizer` script or a third-party client (mbpoll) in a
   subprocess against real loopback sockets. Every test under tests/e2e/ has it; other modules
   set `pytestmark = pytest.mark.e2e`. `scripts/test -m "not e2e"` is the fast lane; CI runs all.
+- `pytester` is loaded for the tests of the installed pytest plugin (tests/palletizer/hil).
 - `slow`: long soak or fuzz runs, skipped unless `--runslow` (their short versions run always).
 """
 
@@ -11,6 +12,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+
+pytest_plugins = ["pytester"]
 
 E2E_DIR = Path(__file__).parent / "e2e"
 
