@@ -17,8 +17,10 @@ from emulator.plc.devices import DeviceMemory
 from emulator.plc.il import parse_program
 from emulator.plc.ports import PositioningPort, SpecialUnit
 from emulator.plc.scan import (
+    D_ERROR_NUMBER,
     D_OPERATION_ERROR_CODE,
     D_OPERATION_ERROR_LINE,
+    M_ERROR_OCCURRED,
     M_OPERATION_ERROR,
     ScanState,
 )
@@ -119,6 +121,8 @@ class FX3UCpu:
         mem.m[M_OPERATION_ERROR] = 0  # the operation error clears at STOP -> RUN
         mem.d[D_OPERATION_ERROR_CODE] = 0
         mem.d[D_OPERATION_ERROR_LINE] = 0
+        mem.m[M_ERROR_OCCURRED] = 0
+        mem.d[D_ERROR_NUMBER] = 0
         for reg in (D_SCAN_CUR, D_SCAN_MIN, D_SCAN_MAX):
             mem.d[reg] = 0
 

@@ -39,7 +39,8 @@ class LatchRanges:
 
     d: tuple[tuple[int, int], ...] = ((200, 8000),)  # D200-D511 (param) + D512-D7999 (fixed)
     m: tuple[tuple[int, int], ...] = ((500, 7680),)  # M500-M1023 (param) + M1024-M7679 (fixed)
-    s: tuple[tuple[int, int], ...] = ((1000, 4096),)  # S1000-S4095
+    # S500-S899 (param) + S900-S999 (annunciators) + S1000-S4095 (fixed), as the FX3U ships
+    s: tuple[tuple[int, int], ...] = ((500, 4096),)
     c: tuple[tuple[int, int], ...] = ((100, 200), (220, 235))  # C100-C199, C220-C234
 
 

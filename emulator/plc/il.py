@@ -11,11 +11,13 @@ the prose description of the dialect.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from cellspec.devices import C32_FIRST, word_exists
 from cellspec.errors import ProgramError
+from emulator.plc.flow_check import check_flow
 from emulator.plc.instructions import (
+    LABEL_COUNT,
     Group,
     Operand,
     OperandError,
@@ -28,6 +30,8 @@ from emulator.plc.instructions import (
 MPS_DEPTH = 11  # FX3U: MPS may be nested 11 deep (programming manual, MPS/MRD/MPP)
 
 _TOKEN_RE = re.compile(r"\S+")
+_LABEL_RE = re.compile(r"^P(\d+)$", re.IGNORECASE)
+LABEL_SPEC = Spec("P", Group.LABEL, ())
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,6 +48,7 @@ class Instruction:
     line: int
     column: int
     index: int
+    step: int = 0  # the program step it starts at (steps_of: the FX3U's instruction sizes)
 
     @property
     def base(self) -> str:
@@ -75,12 +80,50 @@ def parse_program(text: str, *, file: str = "<program>") -> Program:
             continue
         instructions.append(_parse_line(tokens, file, line_no, len(instructions)))
     _check_structure(instructions, file)
-    return Program(file, text, tuple(instructions))
+    check_flow(instructions, file)
+    step = 0
+    stepped = []
+    for inst in instructions:
+        stepped.append(replace(inst, step=step))
+        step += steps_of(inst)
+    return Program(file, text, tuple(stepped))
+
+
+def steps_of(inst: Instruction) -> int:
+    """The instruction's size in program steps, as the FX3U counts them (R: the programming
+    manual's rule of thumb): a basic instruction 1 step (OUT T and 16-bit OUT C 3, 32-bit OUT C
+    5, PLS/PLF 2, a label 1), an applied instruction 1 step plus 2 per operand (4 per operand
+    in its 32-bit D form); comparison contacts count as applied instructions."""
+    base, n = inst.base, len(inst.operands)
+    if inst.group is Group.LABEL:
+        return 1
+    if base == "OUT" and n == 2:
+        return 5 if inst.operands[0].value >= C32_FIRST and inst.operands[0].kind == "CS" else 3
+    if base in ("PLS", "PLF"):
+        return 2
+    if inst.group in (Group.LOAD, Group.SERIES, Group.PARALLEL) and inst.spec.roles == ("bit_in",):
+        return 1
+    if base in ("OUT", "SET", "RST", "STL") or not inst.spec.roles:
+        return 1
+    return 1 + n * (4 if inst.wide else 2)
 
 
 def _parse_line(tokens: list[tuple[str, int]], file: str, line: int, index: int) -> Instruction:
     word, col = tokens[0]
     mnemonic = word.upper()
+    label = _LABEL_RE.match(mnemonic)
+    if label is not None:
+        number = int(label.group(1))
+        if number >= LABEL_COUNT or len(tokens) > 1:
+            bad = tokens[1][1] if len(tokens) > 1 else col
+            raise ProgramError(
+                f"label {word!r}: a pointer P0-P{LABEL_COUNT - 1} stands alone on its line",
+                file=file,
+                line=line,
+                column=bad,
+            )
+        op = Operand(word, col, "P", number)
+        return Instruction(mnemonic, LABEL_SPEC, False, False, (op,), file, line, col, index)
     found = lookup(mnemonic)
     if found is None:
         raise ProgramError(
@@ -147,6 +190,20 @@ def _check_operand_rules(inst: Instruction) -> None:
             raise _fail(inst, "a range may not mix 16-bit (C0-C199) and 32-bit counters", b)
         if a.kind in ("M", "D") and (a.value < 8000 <= b.value):
             raise _fail(inst, "a range may not run from general into special devices", b)
+    if base in ("SFTL", "SFTR"):
+        _src, dst, n1, n2 = ops
+        if n2.value > n1.value:
+            raise _fail(inst, f"shift count {n2.text} is longer than the bit run {n1.text}", n2)
+        problem = bit_run_problem(dst.kind, dst.value, n1.value)
+        if problem is not None:
+            raise _fail(inst, f"{dst.text} x {n1.value}: {problem}", n1)
+    if base in ("BMOV", "FMOV"):
+        n_words = ops[2].value * (2 if inst.wide else 1)
+        for run in ops[:2] if base == "BMOV" else ops[1:2]:
+            end = run.value + n_words - 1
+            name = "T" if run.kind == "TN" else run.kind
+            if (run.kind == "D" and run.value < 8000 <= end) or not word_exists(run.kind, end):
+                raise _fail(inst, f"{run.text} + {n_words} words runs past {name}'s range", ops[2])
     if base in ("FROM", "TO"):
         dev, count = ops[2], ops[3]
         words = count.value * (2 if inst.wide else 1)
@@ -223,6 +280,14 @@ def _check_structure(instructions: list[Instruction], file: str) -> None:
             if blocks:
                 raise err(inst, f"{name}: an LD block is not joined (missing ANB/ORB)")
             after_out = True
+        elif g in (Group.LABEL, Group.FLOW):
+            if blocks or mps or (live and not after_out):
+                raise err(inst, f"{name} inside an unfinished rung (it must stand between rungs)")
+            live, after_out = False, False
+        elif g is Group.STL:
+            if blocks or mps or (live and not after_out):
+                raise err(inst, f"{name} inside an unfinished rung (it must stand between rungs)")
+            live, after_out = True, True  # the state's bus: an output or an LD may follow
         elif g is Group.END:
             ended = True
         closing = g is Group.END or inst is instructions[-1]

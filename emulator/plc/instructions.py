@@ -14,6 +14,7 @@ in the word operands of the instructions whose Spec says `digits=True`.
 from __future__ import annotations
 
 import re
+import struct
 from dataclasses import dataclass
 from enum import Enum
 
@@ -46,6 +47,9 @@ class Group(Enum):
     STACK = "stack"  # MPS, MRD, MPP
     MODIFY = "modify"  # INV, MEP, MEF: operate on the result so far
     OUTPUT = "output"  # OUT, SET, RST, PLS, PLF and every applied instruction
+    LABEL = "label"  # P<n>: a jump / subroutine destination (its own line)
+    FLOW = "flow"  # NEXT, FEND, SRET, RET: program-structure lines without a drive
+    STL = "stl"  # STL S<n>: a step-ladder state's bus (starts a rung like LD)
     NOP = "nop"
     END = "end"
 
@@ -58,6 +62,7 @@ class Spec:
     allow_d: bool = False  # D prefix: 32-bit operation
     allow_p: bool = False  # P suffix: executes once on the drive's rising edge
     digits: bool = False  # src/dst operands may be KnX, KnY, KnM, KnS (digit designation)
+    only_d: bool = False  # exists only as its D (32-bit) form: the float instructions DE...
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,7 +150,56 @@ _SPECS: list[Spec] = [
     Spec("PLSV", Group.OUTPUT, ("src", "pulse_y", "dir"), allow_d=True),
     # DSZR (FNC150) is a 16-bit-only instruction whose name happens to start with D.
     Spec("DSZR", Group.OUTPUT, ("dog", "zero", "pulse_y", "dir")),
-]
+    # ---- arithmetic and logic (FNC20-FNC29) ----
+    Spec("MUL", Group.OUTPUT, ("src", "src", "dst2"), allow_d=True, allow_p=True, digits=True),
+    Spec("DIV", Group.OUTPUT, ("src", "src", "dst2"), allow_d=True, allow_p=True, digits=True),
+    Spec("WAND", Group.OUTPUT, ("src", "src", "dst"), allow_d=True, allow_p=True, digits=True),
+    Spec("WOR", Group.OUTPUT, ("src", "src", "dst"), allow_d=True, allow_p=True, digits=True),
+    Spec("WXOR", Group.OUTPUT, ("src", "src", "dst"), allow_d=True, allow_p=True, digits=True),
+    Spec("NEG", Group.OUTPUT, ("dst",), allow_d=True, allow_p=True, digits=True),
+    # ---- data moves and comparison (FNC10-FNC16) ----
+    Spec("ZCP", Group.OUTPUT, ("src", "src", "src", "bit3"), allow_d=True, allow_p=True,
+         digits=True),
+    Spec("BMOV", Group.OUTPUT, ("run", "run", "n"), allow_p=True),
+    Spec("FMOV", Group.OUTPUT, ("src", "run", "n"), allow_d=True, allow_p=True),
+    # ---- bits ----
+    Spec("ALT", Group.OUTPUT, ("bit_set",), allow_p=True),
+    Spec("SFTL", Group.OUTPUT, ("bit_sft", "bit_set", "n", "n"), allow_p=True),
+    Spec("SFTR", Group.OUTPUT, ("bit_sft", "bit_set", "n", "n"), allow_p=True),
+    # ---- floating point: 32-bit IEEE single in a D/R pair, low word first ----
+    Spec("FLT", Group.OUTPUT, ("src", "fdst"), allow_d=True, allow_p=True),
+    Spec("INT", Group.OUTPUT, ("fsrc", "dst"), allow_d=True, allow_p=True),
+    *(
+        Spec(name, Group.OUTPUT, roles, allow_d=True, allow_p=True, only_d=True)
+        for name, roles in (
+            ("EADD", ("fsrc", "fsrc", "fdst")),
+            ("ESUB", ("fsrc", "fsrc", "fdst")),
+            ("EMUL", ("fsrc", "fsrc", "fdst")),
+            ("EDIV", ("fsrc", "fsrc", "fdst")),
+            ("SQR", ("fsrc", "fdst")),
+            ("SIN", ("fsrc", "fdst")),
+            ("COS", ("fsrc", "fdst")),
+            ("TAN", ("fsrc", "fdst")),
+            ("ASIN", ("fsrc", "fdst")),
+            ("ACOS", ("fsrc", "fdst")),
+            ("ATAN", ("fsrc", "fdst")),
+            ("RAD", ("fsrc", "fdst")),
+            ("DEG", ("fsrc", "fdst")),
+            ("EMOV", ("fsrc", "fdst")),
+            ("ECMP", ("fsrc", "fsrc", "bit3")),
+            ("EZCP", ("fsrc", "fsrc", "fsrc", "bit3")),
+        )
+    ),
+    # ---- program flow ----
+    Spec("CJ", Group.OUTPUT, ("label",), allow_p=True),
+    Spec("CALL", Group.OUTPUT, ("label",), allow_p=True),
+    Spec("FOR", Group.FLOW, ("src",)),
+    Spec("NEXT", Group.FLOW, ()),
+    Spec("FEND", Group.FLOW, ()),
+    Spec("SRET", Group.FLOW, ()),
+    Spec("STL", Group.STL, ("state",)),
+    Spec("RET", Group.FLOW, ()),
+]  # fmt: skip
 
 COMPARE_OPS = ("=", "<>", ">", "<", ">=", "<=")
 for _lead, _group in (("LD", Group.LOAD), ("AND", Group.SERIES), ("OR", Group.PARALLEL)):
@@ -153,6 +207,10 @@ for _lead, _group in (("LD", Group.LOAD), ("AND", Group.SERIES), ("OR", Group.PA
         _SPECS.append(Spec(_lead + _op, _group, ("src", "src"), allow_d=True, digits=True))
 
 POSITIONING = frozenset({"PLSY", "DRVI", "DRVA", "PLSV", "DSZR"})
+FLOAT_OPS = frozenset(
+    {"EADD", "ESUB", "EMUL", "EDIV", "SQR", "SIN", "COS", "TAN", "ASIN", "ACOS", "ATAN", "RAD",
+     "DEG", "EMOV", "ECMP", "EZCP"}
+)  # fmt: skip
 
 
 def lookup(mnemonic: str) -> tuple[Spec, bool, bool] | None:
@@ -163,16 +221,18 @@ def lookup(mnemonic: str) -> tuple[Spec, bool, bool] | None:
 def _build_names() -> dict[str, tuple[Spec, bool, bool]]:
     names: dict[str, tuple[Spec, bool, bool]] = {}
     for spec in _SPECS:
-        forms = [(False, False)]
+        forms = [] if spec.only_d else [(False, False)]
         if spec.allow_d:
             forms.append((True, False))
-        if spec.allow_p:
+        if spec.allow_p and not spec.only_d:
             forms.append((False, True))
         if spec.allow_d and spec.allow_p:
             forms.append((True, True))
         for wide, pulse in forms:
             base = spec.base
-            if wide:
+            if wide and base.startswith("W"):
+                base = "D" + base[1:]  # the 32-bit word logic is DAND, DOR, DXOR (FNC26-28)
+            elif wide:
                 # comparison contacts put the D after LD/AND/OR: LDD=, ANDD>, ORD<>
                 m = re.match(r"^(LD|AND|OR)([=<>]+)$", base)
                 base = f"{m.group(1)}D{m.group(2)}" if m else "D" + base
@@ -203,6 +263,8 @@ _BIT_ROLES: dict[str, tuple[str, ...]] = {
     "zero": ("X",),
     "dir": ("Y", "M"),
     "pulse_y": ("Y",),
+    "bit_sft": ("X", "Y", "M", "S"),
+    "state": ("S",),
 }
 _ROLE_WORDS: dict[str, str] = {
     "bit_in": "a bit device (X, Y, M, S, T, C)",
@@ -222,10 +284,31 @@ _ROLE_WORDS: dict[str, str] = {
     "bfm": "a BFM number (K/H constant 0-32767, or D, R)",
     "count": "a transfer count constant (K, H)",
     "preset": "a preset (K constant or D, R)",
+    "dst2": "a D or R pair (the result takes two words)",
+    "run": "the head of a word run (D, R or T)",
+    "n": "a count constant (K, H)",
+    "bit_sft": "a bit device X, Y, M or S",
+    "fsrc": "a float source (E constant, K/H constant or a D/R pair)",
+    "fdst": "a D or R pair (a 32-bit float)",
+    "label": "a pointer P0-P4095",
+    "state": "a state S0-S4095",
 }
+LABEL_COUNT = 4096  # P0-P4095 (FX3U)
 
 
-_CONST_LIMITS = {"unit": (0, 7), "bfm": (0, 32767), "count": (1, 32767)}
+_CONST_LIMITS = {"unit": (0, 7), "bfm": (0, 32767), "count": (1, 32767), "n": (1, 1024)}
+_E_RE = re.compile(r"^E([-+]?(\d+\.?\d*|\.\d+)(E[-+]?\d+)?)$")
+_P_RE = re.compile(r"^P(\d+)$")
+FLOAT_MAX = 3.4028234663852886e38  # the largest finite IEEE single
+
+
+def float32_bits(value: float) -> int:
+    """The IEEE-754 single bit pattern (unsigned) of `value`, rounded to nearest even."""
+    return int(struct.unpack("<I", struct.pack("<f", value))[0])
+
+
+def bits_float32(bits: int) -> float:
+    return float(struct.unpack("<f", struct.pack("<I", bits & 0xFFFFFFFF))[0])
 
 
 def role_words(role: str) -> str:
@@ -262,6 +345,21 @@ def resolve_operand(
     kn = _KN_RE.match(upper)
     if kn is not None:
         return _resolve_digits(text, column, role, wide, digits_ok, kn)
+    if role == "label":
+        pm = _P_RE.match(upper)
+        if pm is None or int(pm.group(1)) >= LABEL_COUNT:
+            raise OperandError(f"{text!r}: expected {role_words(role)}")
+        return Operand(text, column, "P", int(pm.group(1)))
+    em = _E_RE.match(upper)
+    if em is not None:
+        if role != "fsrc":
+            raise OperandError(f"{text!r}: a float constant is only allowed in float instructions")
+        v = float(em.group(1))
+        if abs(v) > FLOAT_MAX:
+            raise OperandError(f"{text!r}: outside the single-precision range ±{FLOAT_MAX:.7g}")
+        return Operand(text, column, "E", float32_bits(v))
+    if role in ("fsrc", "fdst", "dst2"):
+        return _resolve_pair(text, column, role, wide)
     if upper[:1] in ("V", "Z") or upper.startswith("U"):
         raise OperandError(f"{text!r}: index registers and U\\G devices are not supported")
     if upper[:2] in ("TS", "TN", "CS", "CN"):
@@ -273,7 +371,7 @@ def resolve_operand(
             lo, hi = _CONST_LIMITS[role]
             if not lo <= const <= hi:
                 raise OperandError(f"{text!r}: {role_words(role)}; {const} is outside {lo}..{hi}")
-        if role in ("src", "preset", "count", "unit", "bfm"):
+        if role in ("src", "preset", "count", "unit", "bfm", "n"):
             return Operand(text, column, "K", const)
         raise OperandError(f"{text!r} is a constant; expected {role_words(role)}")
     try:
@@ -295,7 +393,11 @@ def resolve_operand(
             raise OperandError(f"{text!r}: X inputs cannot be reset; expected {role_words(role)}")
         kind = {"T": "TS", "C": "CS"}.get(kind, kind)
         return Operand(text, column, kind, index)
-    if role in ("unit", "count"):
+    if role == "run":
+        if kind not in ("D", "R", "T"):
+            raise OperandError(f"{text!r}: {kind} is not allowed here; expected {role_words(role)}")
+        return Operand(text, column, "TN" if kind == "T" else kind, index)
+    if role in ("unit", "count", "n"):
         raise OperandError(f"{text!r}: expected {role_words(role)}")
     if role in ("src", "dst", "preset", "bfm"):
         if role == "bfm" and kind not in ("D", "R"):
@@ -328,11 +430,34 @@ def resolve_operand(
     raise OperandError(f"{text!r}: expected {role_words(role)}")
 
 
+def _resolve_pair(text: str, column: int, role: str, wide: bool) -> Operand:
+    """A float operand (E constant handled by the caller) or a multi-word result: D/R only,
+    with every word of the run existing (2 words; 4 for DMUL/DDIV's result)."""
+    upper = text.upper()
+    if role == "fsrc" and upper[:1] in ("K", "H"):
+        const = parse_constant(text, True)
+        if const is not None:
+            return Operand(text, column, "K", const)  # converted to float at load (FX3U)
+    try:
+        ref = parse_device(text)
+    except DeviceError as exc:
+        raise OperandError(str(exc)) from None
+    if ref.kind not in ("D", "R"):
+        raise OperandError(f"{text!r}: {ref.kind} is not allowed here; expected {role_words(role)}")
+    words = 4 if role == "dst2" and wide else 2
+    last = ref.index + words - 1
+    if not word_exists(ref.kind, last) or (ref.kind == "D" and ref.index < 8000 <= last):
+        raise OperandError(
+            f"{text!r}: needs the {words} words {ref.kind}{ref.index}-{ref.kind}{last}"
+        )
+    return Operand(text, column, ref.kind, ref.index)
+
+
 def _resolve_digits(
     text: str, column: int, role: str, wide: bool, digits_ok: bool, kn: re.Match[str]
 ) -> Operand:
     """KnX/KnY/KnM/KnS (FX3U programming manual, digit designation of bit devices)."""
-    if not digits_ok or role not in ("src", "dst"):
+    if not digits_ok or role not in ("src", "dst"):  # (MUL/DIV results are D/R: dst2)
         raise OperandError(
             f"{text!r}: a digit-designated bit device (KnX, KnY, KnM, KnS) is not allowed "
             f"here; expected {role_words(role)}"

@@ -4,7 +4,7 @@ instructions that talk to other devices (FROM/TO, the positioning instructions).
 Everything that decides the run-time error policy lives here: an instruction that cannot
 complete (no unit at that number, a unit refusing a BFM access, no positioning port) is
 skipped, and the operation error is recorded as the FX3U records it: M8067 ON, D8067 = error
-code, D8069 = the instruction's line number (this emulator has no program step numbers).
+code (one per cause, below), D8069 = the instruction's step number, M8004/D8004.
 """
 
 from __future__ import annotations
@@ -18,13 +18,19 @@ from cellspec.errors import PalletizerError, StateError
 from emulator.plc.devices import DeviceMemory
 from emulator.plc.ports import IdleAwarePort, PositioningPort, PositioningRequest, SpecialUnit
 
-# FX3U operation error code used for every run-time operand problem. 6705 is the FX3U's
-# "operand of an applied instruction outside the usable range" code (programming manual,
-# error code list; the issue names it). The emulator uses it for a missing unit too.
+# FX3U operation error codes (programming manual, error code list; R: recalled, one table).
+# 6705: an operand names a device the instruction cannot use (no unit at that number, no
+# positioning port); 6706: an operand's value is out of range (division by zero, the square
+# root of a negative, DASIN/DACOS outside -1..1, a float source that is not a finite number);
+# 6708: a FROM/TO the special unit refused.
 OPERATION_ERROR_CODE = 6705
+VALUE_ERROR_CODE = 6706
+FROM_TO_ERROR_CODE = 6708
 M_OPERATION_ERROR = 8067
 D_OPERATION_ERROR_CODE = 8067
-D_OPERATION_ERROR_LINE = 8069
+D_OPERATION_ERROR_LINE = 8069  # the step number of the failing instruction (il.steps_of)
+M_ERROR_OCCURRED = 8004  # ON while any of M8060-M8067 is ON
+D_ERROR_NUMBER = 8004  # the number of that error M (8067 here)
 M_COMPLETE = 8029  # instruction execution complete
 M_ABNORMAL = 8329  # instruction execution abnormal end
 
@@ -109,18 +115,22 @@ class ScanState:
 
 
 class OperationError:
-    """Records a run-time operation error for one instruction (see the module docstring)."""
+    """Records a run-time operation error for one instruction (see the module docstring):
+    M8067 and M8004 ON, D8067 = the cause's code, D8069 = the instruction's step, D8004 = 8067."""
 
-    __slots__ = ("_line", "_mem")
+    __slots__ = ("_mem", "_step")
 
-    def __init__(self, mem: DeviceMemory, line: int) -> None:
+    def __init__(self, mem: DeviceMemory, step: int) -> None:
         self._mem = mem
-        self._line = line
+        self._step = step
 
-    def __call__(self) -> None:
-        self._mem.m[M_OPERATION_ERROR] = 1
-        self._mem.d[D_OPERATION_ERROR_CODE] = OPERATION_ERROR_CODE
-        self._mem.d[D_OPERATION_ERROR_LINE] = self._line & 0xFFFF
+    def __call__(self, code: int = OPERATION_ERROR_CODE) -> None:
+        m, d = self._mem.m, self._mem.d
+        m[M_OPERATION_ERROR] = 1
+        m[M_ERROR_OCCURRED] = 1
+        d[D_OPERATION_ERROR_CODE] = code
+        d[D_OPERATION_ERROR_LINE] = self._step & 0xFFFF
+        d[D_ERROR_NUMBER] = M_OPERATION_ERROR
 
 
 class UnitTransfer:
@@ -203,7 +213,7 @@ class UnitTransfer:
                 for k in range(self._words):
                     unit.write_bfm(bfm + k, int(self._table[self._first + k]))
         except PalletizerError:
-            self._error()
+            self._error(FROM_TO_ERROR_CODE)
 
     def _transfer_bits(self, unit: SpecialUnit, bfm: int) -> None:
         nbits = 4 * self._digits

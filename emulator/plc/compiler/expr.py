@@ -130,13 +130,15 @@ class Emitter:
         self._acc: str | None = None  # the value of `a`, not yet stored (side-effect free)
         self._acc_op = ""  # the top-level operator of _acc ("and", "or" or "")
         self._guard_open = False  # an `if a:` block is open
+        self.depth = 0  # block nesting of the program-flow compiler (flow.py); 0 otherwise
+        self._opened: list[int] = []  # where each open block's lines start
 
     def line(self, text: str, indent: int = 0) -> None:
         """A statement (it may read or set `a`): stores a pending chain, closes a guard."""
         self._store_acc()
         self._guard_open = False
         self._flush_comments(0)
-        self.lines.append("    " * indent + text)
+        self.lines.append("    " * (indent + self.depth) + text)
 
     def guarded(self, body: list[str]) -> None:
         """Statements executed when `a` is ON; joins the `if a:` block open before it."""
@@ -145,9 +147,10 @@ class Emitter:
             self._flush_comments(1)
         else:
             self._flush_comments(0)
-            self.lines.append("if a:")
+            self.lines.append("    " * self.depth + "if a:")
             self._guard_open = True
-        self.lines.extend("    " + ln for ln in body)
+        pad = "    " * (self.depth + 1)
+        self.lines.extend(pad + ln for ln in body)
 
     def finish(self) -> list[str]:
         """The generated lines (the program's end: nothing may be left pending)."""
@@ -156,18 +159,18 @@ class Emitter:
         return self.lines
 
     def comment(self, inst: Instruction) -> None:
-        ops = " ".join(o.text for o in inst.operands)
+        ops = " ".join(o.text for o in inst.operands) if inst.spec.roles else ""
         self._comments.append(f"# {inst.line}: {inst.mnemonic} {ops}".rstrip())
 
     def _flush_comments(self, indent: int) -> None:
-        self.lines.extend("    " * indent + c for c in self._comments)
+        self.lines.extend("    " * (indent + self.depth) + c for c in self._comments)
         self._comments.clear()
 
     def _store_acc(self) -> None:
         if self._acc is not None:
             self._guard_open = False
             self._flush_comments(0)
-            self.lines.append(f"a = {self._acc}")
+            self.lines.append("    " * self.depth + f"a = {self._acc}")
             self._acc, self._acc_op = None, ""
 
     def edge(self) -> int:
@@ -200,6 +203,25 @@ class Emitter:
             edge = f"v & (e[{k}] ^ 1)" if rest == "P" else f"e[{k}] & (v ^ 1)"
             target = {"=": "a = ", "&": "a = a & ", "|": "a = a | "}[how]
             self.line(f"v = {dev}; {target}{edge}; e[{k}] = v")
+
+    def open_block(self, header: str) -> None:
+        """A nested block (`if not a:`, `for ...:`) for the flow compiler (flow.py)."""
+        self.line(header)
+        self.depth += 1
+        self._opened.append(len(self.lines))
+
+    def close_block(self) -> None:
+        """End the innermost open_block (a `pass` if nothing but comments is inside)."""
+        self._store_acc()
+        start = self._opened.pop()
+        if all(ln.lstrip().startswith("#") for ln in self.lines[start:]):
+            self.lines.append("    " * self.depth + "pass")
+        self._guard_open = False
+        self.depth -= 1
+
+    def and_bus(self, var: str) -> None:
+        """AND the current result with `var` (an STL state's bus, flow.py)."""
+        self._combine("&", var)
 
     def _combine(self, how: str, expr: str) -> None:
         """Extend the pending chain: LD starts it, AND/OR join it with `and`/`or` (their truth

@@ -22,7 +22,9 @@ from emulator.plc.compiler.expr import (
     read_raw16,
     store,
 )
+from emulator.plc.compiler.math_ops import math_body
 from emulator.plc.devices import DeviceMemory
+from emulator.plc.floats import make_float_op
 from emulator.plc.il import Instruction
 from emulator.plc.instructions import POSITIONING, Operand
 from emulator.plc.ports import PositioningPort, SpecialUnit
@@ -202,6 +204,9 @@ def _applied_body(em: Emitter, inst: Instruction) -> list[str]:
         return _zrst(em, ops[0], ops[1])
     if base in ("FROM", "TO"):
         return _unit_transfer(em, inst)
+    body = math_body(em, inst)
+    if body is not None:
+        return body
     raise AssertionError(f"no emitter for {base}")  # pragma: no cover - table guard
 
 
@@ -241,7 +246,7 @@ def _unit_transfer(em: Emitter, inst: Instruction) -> list[str]:
         count=count.value,
         wide=inst.wide,
         digits=dev.digits,
-        line=inst.line,
+        step=inst.step,
     )
     bfm_expr = read(bfm, False)
     if dev.is_const:
@@ -264,7 +269,7 @@ def _emit_positioning(em: Emitter, inst: Instruction) -> None:
         dir_index=direction.value if direction is not None else 0,
         dog=dog,
         zero=zero,
-        line=inst.line,
+        step=inst.step,
     )
     if base == "PLSY":
         call = f"{name}(a, {read(ops[0], w)}, {read(ops[1], w)})"
@@ -290,7 +295,11 @@ def make_helper(
     positioning: PositioningPort | None,
     units: Mapping[int, SpecialUnit],
 ) -> object:
-    error = OperationError(mem, args["line"])
+    error = OperationError(mem, args["step"])
+    if kind == "operr":
+        return error
+    if kind == "float":
+        return make_float_op(args, mem, error)
     if kind == "unit":
         table = getattr(mem, args["table"]) if args["table"] is not None else None
         return UnitTransfer(

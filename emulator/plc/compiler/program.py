@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from emulator.plc.compiler.expr import Emitter
+from emulator.plc.compiler.flow import compile_flow, uses_flow
 from emulator.plc.compiler.ops import emit_applied, make_helper
 from emulator.plc.devices import DeviceMemory
 from emulator.plc.il import Program
@@ -76,6 +77,9 @@ class CompiledProgram:
 
 
 def compile_program(program: Program) -> CompiledProgram:
+    if uses_flow(program):  # CJ, CALL, FOR, STL...: nested blocks and functions (flow.py)
+        source, fem = compile_flow(program, _TABLES, ("e", "tf", "tr", "k", "kb", "bk", "pe"))
+        return CompiledProgram(program, source, fem.edges, tuple(fem.helpers), tuple(fem.constants))
     em = Emitter()
     blocks = 0
     mps = 0

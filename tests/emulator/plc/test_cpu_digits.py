@@ -181,7 +181,7 @@ def test_from_refused_by_the_unit_leaves_the_bits_alone() -> None:
     run_once("FROM K0 K31 K4M400 K2\n", cpu)  # BFM#32 raises
     mem = cpu.memory
     assert mem.m[400:432] == bytearray(5) + b"\x01" + bytearray(26)
-    assert (mem.m[8067], mem.d[8067], mem.d[8069]) == (1, 6705, 2)
+    assert (mem.m[8067], mem.d[8067], mem.d[8069]) == (1, 6708, 1)  # refused: step 1
 
 
 def test_palletizer_forms_parse_and_run() -> None:

@@ -115,7 +115,7 @@ def test_no_positioning_port_is_an_operation_error_when_energized() -> None:
     cpu.memory.x[0] = 1
     cpu.scan(MS, MS)
     assert cpu.memory.m[8067] == 1 and cpu.memory.d[8067] == 6705
-    assert cpu.memory.d[8069] == 2 and cpu.memory.m[0] == 1  # later rungs still run
+    assert cpu.memory.d[8069] == 1 and cpu.memory.m[0] == 1  # step 1; later rungs still run
 
 
 def test_to_and_from_words_and_pairs_low_word_first() -> None:
@@ -148,14 +148,15 @@ def test_missing_unit_or_refused_bfm_sets_m8067_and_skips() -> None:
     mem.d[0] = 11
     mem.x[0] = 1
     cpu.scan(0, MS)
-    assert (mem.m[8067], mem.d[8067], mem.d[8069]) == (1, 6705, 2)
+    assert (mem.m[8067], mem.d[8067], mem.d[8069]) == (1, 6705, 1)  # no unit K3, step 1
     assert mem.d[0] == 11 and mem.d[5] == 9
     mem.x[0], mem.x[1] = 0, 1
     cpu.scan(MS, MS)
-    assert mem.d[8069] == 4 and unit.writes == []
+    # LD X0 (step 0), FROM (1-9: 1 + 2 x 4 operands), LD X1 (10), TO (11); refused: 6708
+    assert (mem.d[8069], mem.d[8067]) == (11, 6708) and unit.writes == []
     cpu.stop()
     cpu.run()
-    assert mem.m[8067] == 0  # cleared at STOP -> RUN
+    assert mem.m[8067] == 0 and mem.m[8004] == 0  # cleared at STOP -> RUN
     cpu.units[3] = BfmUnit({0: 42})  # the dict is used by reference
     mem.x[0], mem.x[1] = 1, 0
     cpu.scan(2 * MS, MS)
