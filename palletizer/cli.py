@@ -3,7 +3,7 @@
     palletizer plan [--config FILE] [--boxes N] [--json] [--plot FILE.png]
     palletizer emulator [--config FILE] [--host H] [--port P] [--speed FACTOR|max]
     palletizer hmi [--host H] [--port P] home|teach|move|grip|release|run|status|reset
-    palletizer demo [--boxes N] [--speed FACTOR|max] [--json]
+    palletizer demo [--boxes N] [--speed FACTOR|max] [--json] [--program palletizer|plc-kinematics]
 
 To add a subcommand: write ``_add_<name>(sub)`` (declares its arguments and sets
 ``func=_run_<name>``) and ``_run_<name>(args) -> int``, and add the adder to `SUBCOMMANDS`.
@@ -110,6 +110,8 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="virtual time per wall time (default: max)")  # fmt: skip
     p.add_argument("--config", type=Path, default=None, help="cell description TOML")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--program", choices=("palletizer", "plc-kinematics"), default="palletizer",
+                   help="plc-kinematics: the PLC computes points and frequencies")  # fmt: skip
     p.set_defaults(func=_run_demo)
 
 
@@ -117,7 +119,9 @@ def _run_demo(args: argparse.Namespace) -> int:
     from palletizer.demo import demo_main
 
     config = str(args.config) if args.config is not None else None
-    return demo_main(boxes=args.boxes, speed=args.speed, as_json=args.json, config=config)
+    return demo_main(
+        boxes=args.boxes, speed=args.speed, as_json=args.json, config=config, program=args.program
+    )
 
 
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None], ...] = (

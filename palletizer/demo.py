@@ -13,15 +13,17 @@ import json
 import sys
 import time
 from dataclasses import asdict, dataclass, field
+from importlib import resources
 from typing import Any
 
 from cellspec.loader import load_cell
 from emulator.cell import AXES, Cell
 from emulator.plc.positioning.devices import M_BUSY, m_block
 from hmi.client import PlcClient
-from hmi.job import ProgressBar, run_job
+from hmi.job import JobResult, ProgressBar, run_job
 from hmi.links import ModbusLink
 from hmi.plan import plan_job
+from hmi.plc_kinematics_job import PlcKinematicsResult, run_plc_kinematics_job
 from protocols import contract
 from protocols.modbus_server import ModbusServer
 from protocols.pacing import CellRuntime, precise_event_loop
@@ -140,12 +142,26 @@ class DemoSummary:
         )
 
 
+PROGRAMS = {"palletizer": "palletizer.il", "plc-kinematics": "palletizer_plc_kinematics.il"}
+
+
+def program_text(name: str) -> str:
+    """The shipped IL program `name` (a key of PROGRAMS)."""
+    path = f"programs/{PROGRAMS[name]}"
+    return resources.files("emulator.cell").joinpath(path).read_text("utf-8")
+
+
 async def run_demo(
-    *, boxes: int | None, speed: float | None, progress: bool, config: str | None = None
+    *,
+    boxes: int | None,
+    speed: float | None,
+    progress: bool,
+    config: str | None = None,
+    program: str = "palletizer",
 ) -> DemoSummary:
     desc = load_cell(config)
     job = plan_job(desc, boxes=boxes)
-    cell = Cell(desc)
+    cell = Cell(desc, program=program_text(program), program_file=PROGRAMS[program])
     observer = ArrivalObserver(cell)
     cell.end_services.append(observer)
     runtime = CellRuntime(cell, speed=speed)
@@ -164,7 +180,12 @@ async def run_demo(
                 await plc.home(timeout_s=HOME_TIMEOUT_S * scale)
                 homed_ns = cell.now_ns
                 bar = ProgressBar() if progress else None
-                result = await run_job(plc, job, on_progress=bar, time_scale=scale)
+                if program == "plc-kinematics":  # the PLC computes points and frequencies
+                    result: JobResult | PlcKinematicsResult = await run_plc_kinematics_job(
+                        plc, desc, boxes
+                    )
+                else:
+                    result = await run_job(plc, job, on_progress=bar, time_scale=scale)
                 job_ns = cell.now_ns - homed_ns
         finally:
             rt.cancel()
@@ -196,11 +217,16 @@ async def run_demo(
 
 
 def demo_main(
-    *, boxes: int | None, speed: float | None, as_json: bool, config: str | None = None
+    *,
+    boxes: int | None,
+    speed: float | None,
+    as_json: bool,
+    config: str | None = None,
+    program: str = "palletizer",
 ) -> int:
     with asyncio.Runner(loop_factory=precise_event_loop) as runner:
         summary = runner.run(
-            run_demo(boxes=boxes, speed=speed, progress=not as_json, config=config)
+            run_demo(boxes=boxes, speed=speed, progress=not as_json, config=config, program=program)
         )
     if as_json:
         data: dict[str, Any] = asdict(summary)

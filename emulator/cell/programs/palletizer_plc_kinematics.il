@@ -1,0 +1,654 @@
+; palletizer_plc_kinematics.il: palletizer.il plus the paper's PLC-side kinematics.
+;
+; The paper's architecture (sections 1.2, 2, 3.2): the HMI writes the taught points, the pallet
+; pattern and the box number (protocols/contract_plc_kinematics.py: D600-D631, command M18);
+; the PLC computes eq. 1, the pulse targets (eqs. 2-9) and the linked frequencies (eqs. 17-18)
+; in FX3U single-precision float (DEADD ... DATAN), writes them where palletizer.il's linked move
+; reads them (D100-D106, D200-D206) and starts that move. Everything else is palletizer.il.
+;
+;
+; Implements the register contract of docs/register-map.md (declared in emulator/contract.py).
+; Axis wiring, as the paper's Fig. 6 and SUMMARY.md: x -> Y000 pulses / Y010 sign,
+; z -> Y001 / Y011, y -> Y002 / Y012, w -> FX2N-1PG unit 0 (FP pulses, RP direction).
+; The paper's own instruction forms: DPLSY D0 D10 Y000 (run to the x rear limit first),
+; DSZR X000 X001 Y000 M200 (zero return with DOG search), DDRVA D100 D200 Y000 M100 (absolute
+; move; the instruction sets M100 and the program copies it to the sign output), and the 1PG set
+; to pulse + direction through BFM#3 b8 = 1.
+;
+; Inputs:  X000 x DOG   X001 x zero (x drive OP)   X002 z DOG   X003 z zero   X004 y DOG
+;          X005 y zero  X006 x front limit  X007 x rear limit  X010 y + limit  X011 y - limit
+;          X012 z + limit  X013 z - limit  X014 emergency stop (NC: ON = released)
+;          X015-X017, X020 INP of x, y, z, w   X021-X024 ALM of x, y, z, w (ON = no alarm)
+;          X025 RD of all four drives (in series)   X026 gripper closed sensor
+;          X027 w DOG (also wired to the 1PG's DOG input; a half-travel cam: ON on the - side)
+; Outputs: Y000-Y002 pulses  Y010-Y012 signs  Y013 servo on (SON)  Y014 drive reset (RES)
+;          Y004-Y006 clear signals (CR) of x, z, y   Y015 gripper solenoid  Y016 alarm lamp
+; Internal: M17 move accepted, M19 blocking alarm, M300-M305 homing phases, M310-M313 axes homed, M320-M323 axes arrived,
+;          M30-M45 alarm bits (-> D30), M60-M75 1PG command bits (-> BFM#25), M400-M415 1PG status
+
+; ---------- first scan: speeds of the three built-in outputs and the 1PG ----------
+LD M8002
+DMOV K50000 D0          ; DPLSY frequency for the run to the x rear limit (Hz)
+DMOV K0 D10             ; DPLSY pulse count 0 = output until stopped (paper 3.1)
+DMOV K100000 D8343      ; Y000 maximum speed (Hz)
+MOV K1000 D8345         ; Y000 creep speed (Hz)
+DMOV K50000 D8346       ; Y000 zero-return speed (Hz)
+MOV K100 D8348          ; Y000 acceleration time (ms)
+MOV K100 D8349          ; Y000 deceleration time (ms)
+DMOV K100000 D8353      ; Y001 (z) likewise
+MOV K1000 D8355
+DMOV K50000 D8356
+MOV K100 D8358
+MOV K100 D8359
+DMOV K100000 D8363      ; Y002 (y) likewise
+MOV K1000 D8365
+DMOV K50000 D8366
+MOV K100 D8368
+MOV K100 D8369
+TO K0 K3 H0100 K1       ; 1PG BFM#3: b8 = 1, pulse + direction (paper 3)
+DTO K0 K4 K100000 K1    ; 1PG maximum speed (Hz)
+DTO K0 K7 K50000 K1     ; 1PG JOG speed (Hz): the wrist jogs off its half-travel DOG
+DTO K0 K9 K50000 K1     ; 1PG zero-return speed, high (Hz)
+TO K0 K11 K1000 K1      ; 1PG creep speed (Hz)
+TO K0 K12 K1 K1         ; 1PG zero-point signals counted for zero return
+TO K0 K15 K100 K1       ; 1PG acceleration/deceleration time (ms)
+
+; ---------- inputs to flags ----------
+LD M8000
+OUT M8341               ; DSZR clear signal on Y004 (x), Y005 (z), Y006 (y): clears the droop
+OUT M8351
+OUT M8361
+LD X007
+OUT M8343               ; Y000 forward limit: x rear limit switch
+LD X006
+OUT M8344               ; Y000 reverse limit: x front limit switch
+LD X012
+OUT M8353               ; Y001 forward limit: z + limit
+LD X013
+OUT M8354               ; Y001 reverse limit: z - limit
+LD X010
+OUT M8363               ; Y002 forward limit: y + limit
+LD X011
+OUT M8364               ; Y002 reverse limit: y - limit
+LD X015
+AND X016
+AND X017
+AND X020
+OUT M24                 ; all drives in position
+LD X025
+OUT M28                 ; all drives ready
+LD X026
+OUT M25                 ; gripper closed
+LD M8000
+FROM K0 K28 K4M400 K1   ; 1PG status: M400 READY, M402 zero return done, M404 error, M405 done
+
+; ---------- alarms ----------
+LDI X021
+SET M30                 ; x drive alarm
+LDI X022
+SET M31                 ; y drive alarm
+LDI X023
+SET M32                 ; z drive alarm
+LDI X024
+SET M33                 ; w drive alarm
+LD X006
+OR X007
+OR X010
+OR X011
+OR X012
+OR X013
+ANI M21
+SET M34                 ; a limit switch outside homing
+LDI X014
+OR M15
+SET M27                 ; emergency stop
+SET M36
+RST M15
+LD M404
+SET M38                 ; 1PG error
+LD M8000
+MOV K4M30 D30           ; alarm code
+LD<> D30 K0
+OUT M26                 ; any alarm
+OUT Y016                ; alarm lamp
+LD M30
+OR M31
+OR M32
+OR M33
+OR M27
+OUT M19                 ; blocking alarm: a drive alarm or the emergency stop
+LD M19
+RST M20                 ; the servos dropped their droop: the reference is lost, home again
+LD M27
+OUT M8349               ; emergency stop: immediate pulse stop on Y000-Y002
+OUT M8359
+OUT M8369
+LD X014
+ANI M27
+OUT Y013                ; servo on unless emergency stop
+
+; ---------- stop and alarm end any motion (decelerating: the drive contacts drop) ----------
+LD M26
+OR M16
+RST M21
+RST M22
+ZRST M300 M313
+RST M16
+
+; ---------- reset ----------
+LD M14
+SET M50                 ; reset in progress
+RST M14
+LD M50
+OUT Y014                ; RES to the drives
+OUT M60                 ; 1PG error reset (BFM#25 b0)
+OUT T0 K2               ; 200 ms
+LD T0
+RST M50
+ZRST M30 M45            ; a cause still present sets its bit again on the next scan
+LD T0
+AND X014
+RST M27
+
+; ---------- homing ----------
+LD M10
+LD M22
+OR M17
+ANB
+SET M39                 ; home refused: a move is running (alarm bit 9)
+LD M10
+ANI M21
+ANI M22
+ANI M17
+ANI M19                 ; a limit switch or a refused move does not block homing
+SET M21
+RST M20
+RST M34                 ; homing clears the non-blocking alarm bits
+RST M35
+RST M37
+RST M39
+DMOV K100000 D8343      ; full maximum speed again for the zero returns
+DMOV K100000 D8353
+DMOV K100000 D8363
+DTO K0 K4 K100000 K1
+SET M300                ; x: run to the rear limit first (paper 3.1)
+SET M302                ; y: zero return
+SET M303                ; z: zero return
+SET M304                ; w: 1PG zero return
+LD M10
+RST M10
+
+LD M305
+ANI M8340
+RST M305
+SET M301                ; Y000 is free again: start the zero return
+LD M300
+ANI X007
+DPLSY D0 D10 Y000       ; run toward the x rear limit until it trips
+LD M300
+AND X007
+RST M300
+SET M305                ; wait for Y000 to stop before DSZR takes it
+
+LD M301
+DSZR X000 X001 Y000 M200
+LD M301
+AND M8029
+SET M310                ; x homed
+RST M301
+LD M8329
+SET M37
+
+LD M302
+DSZR X004 X005 Y002 M201
+LD M302
+AND M8029
+SET M311                ; y homed
+RST M302
+LD M8329
+SET M37
+
+LD M303
+DSZR X002 X003 Y001 M202
+LD M303
+AND M8029
+SET M312                ; z homed
+RST M303
+LD M8329
+SET M37
+
+LD M304
+AND M400
+AND M402
+SET M313                ; w homed
+RST M304
+LD M304
+AND X027
+ANI M61                 ; (M61: the STOP bit sent last scan; a start beside STOP is lost)
+OUT M64                 ; 1PG BFM#25 b4: JOG+ off the half-travel DOG first
+LD M304
+ANI X027
+AND M400
+ANI M61
+OUT M66                 ; 1PG BFM#25 b6: zero return (its rising edge starts it)
+
+LD M21
+AND M310
+AND M311
+AND M312
+AND M313
+RST M21
+SET M20
+ZRST M310 M313
+
+; ---------- PLC-side kinematics (palletizer_plc_kinematics.il): point -> targets + frequencies ----------
+LD M18
+ANI M17
+ANI M22
+CALL P20                ; D630 box, D631 point -> D100-D106 targets, D200-D206 frequencies
+LD M8067
+SET M40                 ; operation error (e.g. a point outside DASIN's domain): alarm bit 10
+RST M8067
+RST M8004
+LD M18
+ANI M17
+ANI M22
+ANI M40
+SET M11                 ; then the linked move of the register contract, as if the HMI had
+LD M18                  ; written the targets and frequencies itself
+RST M18
+
+; ---------- linked absolute move ----------
+LD M17
+ANDD<> D200 K0
+DMOV D200 D8343         ; max speed := commanded speed, so every axis ramps in the same
+LD M17                  ; accel time (slope = max / D8348) and all arrive together: the
+ANDD<> D202 K0          ; linkage of eqs. 17-18 then holds with the ramps too
+DMOV D202 D8363         ; y (Y002)
+LD M17
+ANDD<> D204 K0
+DMOV D204 D8353         ; z (Y001)
+LD M17
+ANDD<> D206 K0
+DTO K0 K4 D206 K1       ; w: 1PG maximum speed
+LD M17
+RST M17
+SET M22                 ; the drive contacts below were OFF for the whole last scan
+LD M11
+ANI M20
+SET M35                 ; move refused: not homed
+LD M11
+LD M21
+OR M22
+OR M17
+ANB
+SET M39                 ; move refused: homing or another move is running (bit 9)
+LD M11
+AND M20
+ANI M21
+ANI M22
+ANI M26
+SET M17                 ; accepted: start on the next scan, so each DDRVA sees a new edge
+RST M23
+ZRST M320 M323
+LD M11
+RST M11
+
+LD M22
+ANDD<> D200 K0
+DDRVA D100 D200 Y000 M100
+LD M22
+ANDD<> D200 K0
+AND M8029
+SET M320                ; x arrived
+LD M8329
+SET M37
+LD M22
+ANDD= D200 K0
+SET M320                ; an axis that does not move has arrived
+
+LD M22
+ANDD<> D202 K0
+DDRVA D102 D202 Y002 M101
+LD M22
+ANDD<> D202 K0
+AND M8029
+SET M321                ; y arrived
+LD M8329
+SET M37
+LD M22
+ANDD= D202 K0
+SET M321
+
+LD M22
+ANDD<> D204 K0
+DDRVA D104 D204 Y001 M102
+LD M22
+ANDD<> D204 K0
+AND M8029
+SET M322                ; z arrived
+LD M8329
+SET M37
+LD M22
+ANDD= D204 K0
+SET M322
+
+LDP M22
+ANDD<> D206 K0
+DTO K0 K17 D106 K1      ; 1PG target address I
+DTO K0 K19 D206 K1      ; 1PG operation speed I
+LD M22
+ANDD<> D206 K0
+ANI M323
+ANI M61
+OUT M69                 ; 1PG BFM#25 b9: single-speed positioning start (absolute, b8 = 0)
+LD M22
+ANDD<> D206 K0
+AND M400
+AND M405
+SET M323                ; w arrived
+LD M22
+ANDD= D206 K0
+SET M323
+
+LD M22
+AND M320
+AND M321
+AND M322
+AND M323
+AND M24
+RST M22
+SET M23                 ; move done: every output finished and every drive in position
+
+; ---------- gripper ----------
+LD M12
+SET Y015
+RST M12
+LD M13
+AND M25
+INC D500                ; a box was held: count it (D500 is latched)
+LD M13
+RST Y015
+RST M13
+
+; ---------- sign outputs and the 1PG command word ----------
+LD M300                 ; DPLSY runs forward (toward the rear limit)
+LD M301
+AND M200
+ORB
+LD M22
+AND M100
+ORB
+OUT Y010                ; x sign
+LD M303
+AND M202
+LD M22
+AND M102
+ORB
+OUT Y011                ; z sign
+LD M302
+AND M201
+LD M22
+AND M101
+ORB
+OUT Y012                ; y sign
+LD M26
+OR M27
+OUT M61                 ; 1PG BFM#25 b1: STOP
+LD M8000
+MOV K4M60 D60
+TO K0 K25 D60 K1        ; 1PG operation command
+
+; ---------- current values for the HMI ----------
+LD M8000
+DMOV D8340 D110         ; x
+DMOV D8360 D112         ; y (Y002)
+DMOV D8350 D114         ; z (Y001)
+DFROM K0 K26 D116 K1    ; w (1PG current address)
+MOV K4M30 D30           ; alarm code and summary again, as this scan left them (homing
+LD<> D30 K0             ; clears some bits after the alarm rungs ran), so the status the
+OUT M26                 ; HMI reads at END is consistent
+LD M8000
+DMOV K8M10 D20          ; status bits M10-M41 for the HMI's one-block poll
+MOV D500 D40            ; boxes placed, inside the poll block
+FEND
+
+; ======================================================================================
+; Subroutines. Floats are FX3U singles in D pairs. Cell constants (cellspec/data/cell.toml):
+; R = 700, R_x = 120, R_z = 250, R_xy = 400 mm; x_div = 500 pls/mm, y_div = 79577.47,
+; z_div = 127323.95, w_div = 47746.48 pls/rad; P1 z = -250, Q1 z = -250 mm, clearance 150 mm;
+; f_max = 100000 Hz, f_min = 10 Hz.
+; ======================================================================================
+
+; ---------- P20: the chosen point of the chosen box ----------
+P20
+LD M8000
+SUB D630 K1 D700        ; k = n - 1 (eq. 1)
+MUL D620 D621 D702      ; boxes per layer = rows x columns
+DIV D700 D620 D704      ; D705 = k % rows = row
+DIV D700 D702 D706      ; D706 = k / per layer = layer, D707 = k % per layer
+DIV D707 D620 D708      ; D708 = column
+MUL D702 D622 D816      ; boxes on the pallet (rows x columns x layers)
+LD< D630 K1
+OR> D630 D816
+SET M40                 ; a box number outside the pattern: alarm bit 10, no move
+LD M8000
+FLT D705 D710           ; row
+FLT D708 D712           ; column
+FLT D706 D714           ; layer
+DMOV D600 D640          ; start P: pulses -> distance
+DMOV D602 D642
+DMOV D604 D644
+CALL P10
+DEMOV D654 D756         ; P's z_d (Q2 is at the start height)
+DMOV D606 D640          ; pick P2
+DMOV D608 D642
+DMOV D610 D644
+CALL P10
+DEMOV D650 D750         ; P2's x_d, y_d (P1 is above P2)
+DEMOV D652 D752
+DMOV D612 D640          ; box #1's Q
+DMOV D614 D642
+DMOV D616 D644
+CALL P10
+DEMUL D712 D624 D716    ; eq. 1: x_n = x_1 - column * l_x
+DESUB D650 D716 D720
+DEMUL D710 D626 D716    ;        y_n = y_1 - row * l_y
+DESUB D652 D716 D722
+DEMUL D714 D628 D716    ;        z_n = z_1 + layer * l_z
+DEADD D654 D716 D724
+DEADD D724 E150 D726    ; Q1: max(-250, z_n + clearance)
+DEMOV E-250 D728
+DECMP D726 D728 M720
+LD M720
+DEMOV D726 D728
+LD= D631 K1             ; P1 = (P2 x, P2 y, -250)
+DEMOV D750 D660
+DEMOV D752 D662
+DEMOV E-250 D664
+LD>= D631 K3            ; Q2, Q1, Q share x_n, y_n
+DEMOV D720 D660
+DEMOV D722 D662
+LD= D631 K3             ; Q2 at the start height
+DEMOV D756 D664
+LD= D631 K4
+DEMOV D728 D664
+LD= D631 K5
+DEMOV D724 D664
+LD= D631 K1
+OR>= D631 K3
+CALL P11                ; eqs. 2-9: distance -> rounded pulses D670-D674
+LD= D631 K0             ; P and P2 are taught: kept as taught (as the HMI's plan does)
+DMOV D600 D670
+DMOV D602 D672
+DMOV D604 D674
+LD= D631 K2
+DMOV D606 D670
+DMOV D608 D672
+DMOV D610 D674
+LD= D631 K5
+AND= D630 K1            ; box #1's Q is the taught one
+DMOV D612 D670
+DMOV D614 D672
+DMOV D616 D674
+LD M8000
+DFLT D672 D680          ; w = -(y_pls / y_div) * w_div, from the rounded y
+DEDIV D680 E79577.47154594767 D680
+DEMUL D680 E47746.482927568606 D680
+DESUB K0 D680 D680
+CALL P12
+DMOV D682 D676
+CALL P13                ; eqs. 17-18 from the current values
+SRET
+
+; ---------- P10: taught pulses D640/D642/D644 -> distance D650/D652/D654 (eqs. 10-16) ----------
+P10
+LD M8000
+DFLT D644 D730
+DEDIV D730 E127323.95447351628 D730   ; theta1 = z_pls / z_div (eq. 10)
+DSIN D730 D732
+DEMUL D732 E700 D732
+DESUB D732 E250 D654    ; z_d = R sin theta1 - R_z (eq. 11)
+DFLT D642 D734
+DEDIV D734 E79577.47154594767 D734    ; theta2 = y_pls / y_div (eq. 12)
+DFLT D640 D736
+DEDIV D736 E500 D736    ; x_dis = x_pls / x_div
+DCOS D730 D738
+DEMUL D738 E700 D738
+DEADD D736 E120 D740    ; rho = x_dis + R_x + R cos theta1 + R_xy
+DEADD D740 D738 D740
+DEADD D740 E400 D740
+DCOS D734 D742
+DEMUL D740 D742 D742
+DESUB D742 E400 D650    ; x_d = rho cos theta2 - R_xy (eq. 16)
+DEADD D650 E400 D744
+DTAN D734 D746
+DEMUL D746 D744 D652    ; y_d = tan theta2 (x_d + R_xy) (eq. 13)
+SRET
+
+; ---------- P11: distance D660/D662/D664 -> rounded pulses D670/D672/D674 (eqs. 2-9) ----------
+P11
+LD M8000
+DEADD D664 E250 D730
+DEDIV D730 E700 D730    ; sin theta1 = (z_d + R_z) / R (eqs. 3-4)
+DASIN D730 D732         ; theta1 (an operation error outside -1..1: unreachable)
+DEADD D660 E400 D734    ; u = x_d + R_xy
+DCOS D732 D736
+DEMUL D736 E700 D736
+DESUB D660 E120 D738
+DESUB D738 D736 D738    ; x_z = x_d - R_x - R cos theta1 (eq. 5)
+DEMUL D734 D734 D740
+DEMUL D662 D662 D742
+DEADD D740 D742 D740
+DSQR D740 D740
+DESUB D740 D734 D740    ; x_y = sqrt(u^2 + y_d^2) - u (eq. 6)
+DEDIV D662 D734 D742
+DATAN D742 D744         ; theta2 = atan(y_d / u) (eq. 7)
+DEADD D738 D740 D746    ; x_dis = x_z + x_y (eq. 8)
+DEMUL D746 E500 D680    ; eq. 9
+CALL P12
+DMOV D682 D670
+LD M8000
+DEMUL D744 E79577.47154594767 D680
+CALL P12
+DMOV D682 D672
+LD M8000
+DEMUL D732 E127323.95447351628 D680
+CALL P12
+DMOV D682 D674
+SRET
+
+; ---------- P12: D680 -> D682, nearest whole pulse, halves away from zero ----------
+P12
+LD M8000
+DECMP D680 K0 M700      ; M702: negative
+LDI M702
+DEADD D680 E0.5 D684
+LD M702
+DESUB D680 E0.5 D684
+LD M8000
+DINT D684 D682          ; INT discards the fraction
+SRET
+
+; ---------- P13: linked frequencies (eqs. 17-18) from the current values D110-D116 ----------
+P13
+LD M8000
+DMOV D670 D100          ; targets of the register contract
+DMOV D672 D102
+DMOV D674 D104
+DMOV D676 D106
+DSUB D670 D110 D760     ; |delta| per axis
+DSUB D672 D112 D762
+DSUB D674 D114 D764
+DSUB D676 D116 D766
+LDD< D760 K0
+DNEG D760
+LDD< D762 K0
+DNEG D762
+LDD< D764 K0
+DNEG D764
+LDD< D766 K0
+DNEG D766
+LD M8000
+DMOV D760 D778          ; lead = max |delta|
+LDD> D762 D778
+DMOV D762 D778
+LDD> D764 D778
+DMOV D764 D778
+LDD> D766 D778
+DMOV D766 D778
+LD M8000
+DFLT D778 D782
+DEDIV D782 E100000 D780 ; t = lead / f_max (eq. 17)
+DMOV D760 D790
+CALL P14
+DMOV D792 D200
+LD M8000
+DMOV D762 D790
+CALL P14
+DMOV D792 D202
+LD M8000
+DMOV D764 D790
+CALL P14
+DMOV D792 D204
+LD M8000
+DMOV D766 D790
+CALL P14
+DMOV D792 D206
+SRET
+
+; ---------- P14: |delta| D790, lead D778, t D780 -> whole Hz D792 (eq. 18) ----------
+; 0 for an axis that does not move; else of floor/ceil of |delta| / t the one whose arrival
+; time is nearer t (a tie: the higher), at least f_min, as hmi.linkage does.
+P14
+LD M8000
+DMOV K0 D792
+LDD= D790 K0
+CJ P15
+LD M8000
+DFLT D790 D794
+DEDIV D794 D782 D798
+DEMUL D798 E100000 D798 ; exact = |delta| / lead * f_max
+DMOV K10 D792
+DECMP D798 E10 M730     ; M732: below f_min
+LD M732
+CJ P15
+LD M8000
+DINT D798 D800          ; floor
+DMOV D800 D802
+DINC D802               ; ceiling candidate
+DFLT D800 D804
+DFLT D802 D806
+DEDIV D794 D804 D808
+DESUB D808 D780 D808    ; late by (floor)
+DEDIV D794 D806 D810
+DESUB D780 D810 D810    ; early by (ceiling)
+DMOV D802 D792
+DECMP D808 D810 M733    ; M735: floor nearer
+DECMP D804 D798 M736    ; M737: exact is whole
+LD M735
+OR M737
+DMOV D800 D792
+P15
+SRET
+END
