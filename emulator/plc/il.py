@@ -154,7 +154,11 @@ def _parse_line(tokens: list[tuple[str, int]], file: str, line: int, index: int)
         if role == "preset":
             op_wide = operands[0].kind == "CS" and operands[0].value >= C32_FIRST
         try:
-            operands.append(resolve_operand(text, ocol, role, op_wide, digits_ok=spec.digits))
+            operands.append(
+                resolve_operand(
+                    text, ocol, role, op_wide, digits_ok=spec.digits, indexed_ok=spec.indexed
+                )
+            )
         except OperandError as exc:
             raise ProgramError(
                 f"{mnemonic} operand {i + 1}: {exc}", file=file, line=line, column=ocol

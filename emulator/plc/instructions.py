@@ -63,6 +63,7 @@ class Spec:
     allow_p: bool = False  # P suffix: executes once on the drive's rising edge
     digits: bool = False  # src/dst operands may be KnX, KnY, KnM, KnS (digit designation)
     only_d: bool = False  # exists only as its D (32-bit) form: the float instructions DE...
+    indexed: bool = False  # D/R word operands may carry an index register (D100Z0, R5V1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,6 +78,7 @@ class Operand:
     kind: str
     value: int
     digits: int = 0  # n of KnX/KnY/KnM/KnS; 0 for every other operand
+    index_reg: int = 0  # D100Z0: the D address of the index register (Z0 = D8028); 0 = none
 
     @property
     def is_const(self) -> bool:
@@ -213,6 +215,27 @@ FLOAT_OPS = frozenset(
 )  # fmt: skip
 
 
+# word instructions whose D/R operands may be indexed (D100Z0); the rest refuse it
+_INDEXED = frozenset(
+    {"MOV", "CMP", "ZCP", "ADD", "SUB", "MUL", "DIV", "INC", "DEC", "NEG", "WAND", "WOR", "WXOR",
+     "BMOV", "FMOV"}
+)  # fmt: skip
+_SPECS = [
+    Spec(s.base, s.group, s.roles, s.allow_d, s.allow_p, s.digits, s.only_d, True)
+    if s.base in _INDEXED
+    else s
+    for s in _SPECS
+]
+
+
+def index_register_d(letter: str, n: int) -> int:
+    """The special D register holding an index register (R: FX3U, Z0 = D8028, V0 = D8029,
+    Z1-Z7 / V1-V7 = D8182-D8195 in Zn, Vn pairs, so Vn is Zn's high word in 32 bits)."""
+    if n == 0:
+        return 8028 if letter == "Z" else 8029
+    return 8180 + 2 * n + (0 if letter == "Z" else 1)
+
+
 def lookup(mnemonic: str) -> tuple[Spec, bool, bool] | None:
     """(spec, wide, pulse) for a full mnemonic such as "DMOVP", "LDD>=", "DSZR", or None."""
     return _NAMES.get(mnemonic)
@@ -299,6 +322,8 @@ LABEL_COUNT = 4096  # P0-P4095 (FX3U)
 _CONST_LIMITS = {"unit": (0, 7), "bfm": (0, 32767), "count": (1, 32767), "n": (1, 1024)}
 _E_RE = re.compile(r"^E([-+]?(\d+\.?\d*|\.\d+)(E[-+]?\d+)?)$")
 _P_RE = re.compile(r"^P(\d+)$")
+_VZ_RE = re.compile(r"^([VZ])([0-7])$")
+_INDEXED_RE = re.compile(r"^([DR]\d+)([VZ])([0-7])$")
 FLOAT_MAX = 3.4028234663852886e38  # the largest finite IEEE single
 
 
@@ -337,11 +362,34 @@ def parse_constant(text: str, wide: bool) -> int | None:
 
 
 def resolve_operand(
-    text: str, column: int, role: str, wide: bool, *, digits_ok: bool = False
+    text: str,
+    column: int,
+    role: str,
+    wide: bool,
+    *,
+    digits_ok: bool = False,
+    indexed_ok: bool = False,
 ) -> Operand:
     """Check one operand against its role and the operation width (wide = 32-bit).
-    `digits_ok`: the instruction accepts KnX/KnY/KnM/KnS in its src/dst operands."""
+    `digits_ok`: the instruction accepts KnX/KnY/KnM/KnS in its src/dst operands;
+    `indexed_ok`: its D/R operands may be indexed (D100Z0)."""
     upper = text.upper()
+    vz = _VZ_RE.match(upper)
+    if vz is not None:
+        if role not in ("src", "dst"):
+            raise OperandError(f"{text!r}: an index register is a word operand only")
+        if wide and vz.group(1) == "V":
+            raise OperandError(
+                f"{text!r}: 32-bit operations name Z{vz.group(2)} (V: its high word)"
+            )
+        return Operand(text, column, "D", index_register_d(vz.group(1), int(vz.group(2))))
+    ix = _INDEXED_RE.match(upper)
+    if ix is not None:
+        if not indexed_ok or role not in ("src", "dst", "dst2", "run"):
+            raise OperandError(f"{text!r}: an indexed device is not allowed here")
+        head = resolve_operand(ix.group(1), column, role, wide)
+        reg = index_register_d(ix.group(2), int(ix.group(3)))
+        return Operand(text, column, head.kind, head.value, index_reg=reg)
     kn = _KN_RE.match(upper)
     if kn is not None:
         return _resolve_digits(text, column, role, wide, digits_ok, kn)
@@ -360,8 +408,10 @@ def resolve_operand(
         return Operand(text, column, "E", float32_bits(v))
     if role in ("fsrc", "fdst", "dst2"):
         return _resolve_pair(text, column, role, wide)
-    if upper[:1] in ("V", "Z") or upper.startswith("U"):
-        raise OperandError(f"{text!r}: index registers and U\\G devices are not supported")
+    if upper[:1] in ("V", "Z"):
+        raise OperandError(f"{text!r}: index registers are V0-V7 and Z0-Z7 (D100Z0 indexes D)")
+    if upper.startswith("U"):
+        raise OperandError(f"{text!r}: U\\G devices are not supported")
     if upper[:2] in ("TS", "TN", "CS", "CN"):
         raise OperandError(f"{text!r}: write timers and counters as T<n> and C<n> in IL")
     narrow = role in ("unit", "bfm", "count")  # 16-bit even in DFROM/DTO

@@ -19,6 +19,14 @@ BIT_TABLE = {"X": "x", "Y": "y", "M": "m", "S": "s", "TS": "ts", "CS": "cs"}
 WORD_TABLE = {"D": "d", "R": "r", "TN": "tn"}
 
 
+class Ix(str):
+    """The run-time index of an indexed operand (D100Z0 -> "j0") standing in for its device
+    number: `Ix("j0") + 1` is "(j0 + 1)", so every `{i}` / `{i + 1}` in the emitters works."""
+
+    def __add__(self, k: object) -> Ix:
+        return Ix(f"({self} + {k})")
+
+
 def bit(op: Operand) -> str:
     return f"{BIT_TABLE[op.kind]}[{op.value}]"
 

@@ -10,13 +10,15 @@ from __future__ import annotations
 
 from array import array
 from collections.abc import Mapping
-from typing import Any
+from dataclasses import replace
+from typing import Any, cast
 
 from cellspec.devices import C32_FIRST, DeviceRef
 from emulator.plc.compiler.expr import (
     BIT_TABLE,
     WORD_TABLE,
     Emitter,
+    Ix,
     bit,
     read,
     read_raw16,
@@ -31,6 +33,7 @@ from emulator.plc.ports import PositioningPort, SpecialUnit
 from emulator.plc.scan import (
     M_ABNORMAL,
     M_COMPLETE,
+    VALUE_ERROR_CODE,
     OperationError,
     PositioningCall,
     UnitTransfer,
@@ -76,7 +79,10 @@ def emit_applied(em: Emitter, inst: Instruction) -> None:
     if base in POSITIONING:
         _emit_positioning(em, inst)
         return
-    body = _applied_body(em, inst)
+    if any(o.index_reg for o in inst.operands):
+        body = _indexed_body(em, inst)
+    else:
+        body = _applied_body(em, inst)
     if inst.pulse:
         k = em.edge()
         em.line(f"if a and not e[{k}]:")
@@ -85,6 +91,45 @@ def emit_applied(em: Emitter, inst: Instruction) -> None:
         em.line(f"e[{k}] = a")
     else:
         em.guarded(body)
+
+
+def _indexed_body(em: Emitter, inst: Instruction) -> list[str]:
+    """An instruction with indexed operands (D100Z0): each index is computed first
+    (j0 = 100 + Z0, signed) and checked so that every word the operand covers exists in its
+    block (D0-D7999, D8000-D8511 or R); outside, the instruction is an operation error (6706,
+    R) and nothing is written. Then the normal body runs with j0 for the device number."""
+    base, w = inst.base, inst.wide
+    lines: list[str] = []
+    checks: list[str] = []
+    ops: list[Operand] = []
+    for k, op in enumerate(inst.operands):
+        if not op.index_reg:
+            ops.append(op)
+            continue
+        words = 2 if w else 1
+        if base in ("MUL", "DIV") and op is inst.operands[2]:
+            words = 4 if w else 2
+        elif base in ("BMOV", "FMOV") and k < 2:
+            words = inst.operands[2].value * (2 if w and base == "FMOV" else 1)
+        if op.kind == "R":
+            lo, hi = 0, 32768
+        elif op.value < 8000:
+            lo, hi = 0, 8000
+        else:
+            lo, hi = 8000, 8512
+        r = op.index_reg
+        lines.append(f"j{k} = {op.value} + ((d[{r}] ^ 32768) - 32768)")
+        checks.append(f"{lo} <= j{k} <= {hi - words}")
+        ops.append(replace(op, value=cast(int, Ix(f"j{k}")), index_reg=0))
+    body = _applied_body(em, replace(inst, operands=tuple(ops)))
+    err = em.helper("operr", step=inst.step)
+    return [
+        *lines,
+        f"if {' and '.join(checks)}:",
+        *("    " + ln for ln in body),
+        "else:",
+        f"    {err}({VALUE_ERROR_CODE})",
+    ]
 
 
 def _emit_out(em: Emitter, inst: Instruction) -> None:
