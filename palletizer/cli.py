@@ -3,7 +3,7 @@
     palletizer plan [--config FILE] [--boxes N] [--json] [--plot FILE.png]
     palletizer emulator [--config FILE] [--host H] [--port P] [--unit N] [--speed FACTOR|max]
     palletizer hmi home|teach|move|grip|release|run|status|reset [--host H] [--port P] ...
-    palletizer demo [--boxes N] [--speed FACTOR|max] [--json]
+    palletizer demo [--boxes N] [--speed FACTOR|max] [--json] [--program palletizer|plc-kinematics]
     palletizer fault [--broker HOST:PORT] drive|switch|encoder|power|estop|pulse ...
 
     palletizer scenario FILE... [--junit OUT.xml] [--trace OUT.vcd]
@@ -158,12 +158,16 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    "spelled 'free', the default) runs as fast as this machine allows")  # fmt: skip
     add_config_options(p)
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--program", choices=("palletizer", "plc-kinematics"), default="palletizer",
+                   help="plc-kinematics: the PLC computes points and frequencies")  # fmt: skip
     p.set_defaults(func=_run_demo)
 
 
 def _run_demo(args: argparse.Namespace) -> int:
     config = str(args.config) if args.config is not None else None
-    return demo_main(boxes=args.boxes, speed=args.speed, as_json=args.json, config=config)
+    return demo_main(
+        boxes=args.boxes, speed=args.speed, as_json=args.json, config=config, program=args.program
+    )
 
 
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None], ...] = (
