@@ -4,6 +4,7 @@
     palletizer emulator [--config FILE] [--host H] [--port P] [--speed FACTOR|max]
     palletizer hmi [--host H] [--port P] home|teach|move|grip|release|run|status|reset
     palletizer demo [--boxes N] [--speed FACTOR|max] [--json]
+    palletizer plc | drive --axis A | mechanics | health --port N   (docs/services.md)
 
 To add a subcommand: write ``_add_<name>(sub)`` (declares its arguments and sets
 ``func=_run_<name>``) and ``_run_<name>(args) -> int``, and add the adder to `SUBCOMMANDS`.
@@ -68,10 +69,11 @@ class _Delegated:
     run: str
     help: str
     description: str
+    adder: str = "add_arguments"  # the module's function that declares the arguments
 
     def add(self, sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         p = sub.add_parser(self.name, help=self.help, description=self.description)
-        importlib.import_module(self.module).add_arguments(p)
+        getattr(importlib.import_module(self.module), self.adder)(p)
         p.set_defaults(func=self)
 
     def __call__(self, args: argparse.Namespace) -> int:
@@ -94,6 +96,24 @@ _HMI = _Delegated(
     help="operate a PLC over Modbus TCP: home, teach, move, run a job, status, reset",
     description="The HMI: drives the palletizer program through the register contract "
     "(docs/register-map.md) over Modbus TCP; works against a real FX3U with that program.",
+)
+
+# The cell as one service per device, wired by the field link (palletizer/services.py).
+_SERVICE_HELP = (
+    ("plc", "the PLC service: FX3U + program + FX2N-1PG, Modbus TCP, field link master",
+     "The FX3U with its program and the FX2N-1PG, serving Modbus TCP, clock master of the "
+     "field link (docs/services.md); the drives and the mechanics join it."),
+    ("drive", "one MR-J4-A drive service on the field link",
+     "One MR-J4-A (parameters from the cell file) joining the PLC service's field link."),
+    ("mechanics", "the robot mechanics service on the field link: switches, gripper",
+     "The robot (lead screw, reducers, DOG and limit switches, gripper) joining the PLC "
+     "service's field link."),
+    ("health", "ask a service's health probe; exit 0 when it is up",
+     "Connect to a service's --health-port, print its status line; exit 0 if it says ok."),
+)  # fmt: skip
+_SERVICES = tuple(
+    _Delegated(name, "palletizer.services", f"run_{name}", h, d, f"add_{name}_arguments")
+    for name, h, d in _SERVICE_HELP
 )
 
 
@@ -125,6 +145,7 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]
     _EMULATOR.add,
     _HMI.add,
     _add_demo,
+    *(s.add for s in _SERVICES),
 )
 
 

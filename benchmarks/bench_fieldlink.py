@@ -1,0 +1,107 @@
+"""The field link's cost: lockstep speed against the in-process cell, and paced scan lateness.
+
+    python benchmarks/bench_fieldlink.py                  # 27-box job both ways, paced 1x 20 s
+    python benchmarks/bench_fieldlink.py --boxes 3        # a shorter job
+    python benchmarks/bench_fieldlink.py --paced-minutes 5  # the 5-minute paced run
+    python benchmarks/bench_fieldlink.py --no-paced / --no-lockstep
+
+Lockstep: the same job (home, then N boxes through the register contract, hmi.lockstep) on
+the in-process Cell, then with the PLC half here and the field as real `palletizer` service
+processes on loopback TCP: five (four drives, the mechanics: two round trips per interval) and
+one (`mechanics --drives x,y,z,w`: one round trip); each must end in the in-process cell's
+snapshot hash. Paced: the PLC half at 1x real time against the five services, homing, then
+standing; per scan, how late it started against its due wall time (p50/p99/max).
+The machine's other load counts in every figure: compare the ratios of one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from cellspec.loader import load_cell
+from emulator.cell import Cell
+from protocols.contract import INDEX
+from protocols.fieldlink import DEVICES
+from protocols.fieldlink_runtime import LinkedCell
+from tests.helpers.services import ONE_STATION, SEPARATE, field_services, play_job
+
+
+def lockstep(boxes: int) -> None:
+    desc = load_cell()
+    cell = Cell(desc)
+    t0 = time.perf_counter()
+    want = play_job(cell, desc, boxes)
+    wall = time.perf_counter() - t0
+    sim = cell.now_ns / 1e9
+    print(f"in-process cell       {sim:8.3f} s simulated in {wall:7.2f} s: {sim / wall:6.1f}x")
+    base = sim / wall
+    for name, topology in (("5 services", SEPARATE), ("1 field service", ONE_STATION)):
+        linked = LinkedCell(desc)
+        try:
+            with field_services(linked.address, topology):
+                linked.start(set(DEVICES))
+                t0 = time.perf_counter()
+                got = play_job(linked, desc, boxes)
+                wall = time.perf_counter() - t0
+        finally:
+            linked.close()
+        sim = linked.now_ns / 1e9
+        same = "bit-identical" if got == want else f"DIFFERENT hash {got}"
+        print(
+            f"field link, {name:15s} {sim:8.3f} s simulated in {wall:7.2f} s: "
+            f"{sim / wall:6.1f}x real time ({base * wall / sim:5.1f}x slower than in-process; "
+            f"{wall / linked.scans * 1e6:6.0f} us per interval; {same})"
+        )
+
+
+def paced(seconds: float) -> None:
+    desc = load_cell()
+    linked = LinkedCell(desc, reply_timeout_s=1.0)
+    try:
+        with field_services(linked.address, SEPARATE):
+            linked.start(set(DEVICES))
+            linked.memory.m[INDEX["cmd_home"]] = 1  # homing moves every axis for ~17 s
+
+            async def soak() -> None:
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(linked.linked.run(1.0), seconds)
+
+            linked.loop.run_until_complete(soak())
+            deaths = linked.linked.master.deaths
+    finally:
+        linked.close()
+    late_ms = sorted(v / 1e6 for v in linked.linked.lateness_ns)
+    n = len(late_ms)
+    p50 = statistics.median(late_ms)
+    p99 = late_ms[min(n - 1, int(n * 0.99))]
+    print(
+        f"paced 1x, {seconds:g} s, 5 services: {n} scans, lateness p50 {p50:.3f} ms, "
+        f"p99 {p99:.3f} ms, max {late_ms[-1]:.3f} ms (target p99 <= 1 ms); "
+        f"dead devices {deaths}"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--boxes", type=int, default=27, help="boxes in the lockstep job (27)")
+    ap.add_argument("--paced-seconds", type=float, default=20.0, help="paced run length (20)")
+    ap.add_argument("--paced-minutes", type=float, default=None, help="paced run, minutes")
+    ap.add_argument("--no-paced", action="store_true")
+    ap.add_argument("--no-lockstep", action="store_true")
+    args = ap.parse_args()
+    if not args.no_lockstep:
+        lockstep(args.boxes)
+    if not args.no_paced:
+        paced(args.paced_minutes * 60 if args.paced_minutes else args.paced_seconds)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,437 @@
+"""The field link: the cabinet's wires between the PLC service and the field services, as frames.
+
+Pure (no I/O), after h11: `encode(frame)` gives bytes, `FrameReader.feed(bytes)` gives the
+complete frames received so far or raises FieldLinkError; the asyncio edges
+(protocols/fieldlink_master.py, protocols/fieldlink_station.py) own the sockets.
+
+A frame is a 4-byte big-endian length (of what follows), a 1-byte type and a fixed body
+(struct formats below, big-endian). Per scan interval the master sends each drive one
+DriveInterval (its input terminals for the interval, and what its PP/NP lines carried: a
+LineSignal each, pulse count and rest level) and gets one DriveState (its outputs and shaft
+position at the interval's end); then it sends the mechanics one MechInterval (the four shafts,
+the gripper solenoid) and gets one MechState (the switches, the gripper sensor). Timing inside
+an interval is the LineSignal's rule (emulator/signals.py): the interval starts at `now_ns` and
+lasts `dt_ns`; a rest-level change happens at its start, before its pulses; every input is
+sampled at its start. The lines themselves are declared once, in `LINES`, against the cell's
+wiring table (emulator/cell/wiring.py); docs/services.md shows them (a test keeps it equal).
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+from typing import Final
+
+from cellspec.errors import PalletizerError
+from emulator.cell.wiring import INPUT_SIGNALS, OUTPUT_SIGNALS
+from emulator.signals import LineSignal
+
+VERSION: Final = 1
+"""The field link's version, exchanged in Hello/Welcome; a mismatch is refused."""
+MAX_FRAME_BYTES: Final = 1 << 24  # a snapshot is the largest frame (~100 kB)
+AXES: Final = ("x", "y", "z", "w")
+MECHANICS: Final = "mechanics"
+DEVICES: Final = (*AXES, MECHANICS)
+"""What a station can carry: the four drives (by axis) and the mechanics."""
+
+
+class FieldLinkError(PalletizerError):
+    """A frame that breaks the protocol, or a peer that refused us (the message says which)."""
+
+
+# ---- the lines ---------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class FieldLine:
+    """One wire (or a group, one per axis) as the link carries it: the frame and bit, the
+    cell's wiring signal it is (emulator/cell/wiring.py, `{a}` = the axis), what it means."""
+
+    name: str
+    frame: str
+    field: str
+    signal: str
+    meaning: str
+
+
+_DRIVE_IN = "DriveInterval"
+_DRIVE_OUT = "DriveState"
+LINES: Final = (
+    FieldLine("SON", _DRIVE_IN, "terminals b0", "servo_on", "servo on (all four drives)"),
+    FieldLine(
+        "LSP",
+        _DRIVE_IN,
+        "terminals b1",
+        "-",
+        "forward stroke end closed (the axis's "
+        "max limit switch, normally closed, wired to the drive too)",
+    ),
+    FieldLine("LSN", _DRIVE_IN, "terminals b2", "-", "reverse stroke end closed (min limit)"),
+    FieldLine("EM2", _DRIVE_IN, "terminals b3", "estop", "forced stop released (E-stop button)"),
+    FieldLine("RES", _DRIVE_IN, "terminals b4", "drive_reset", "alarm reset (rising edge)"),
+    FieldLine("CR", _DRIVE_IN, "terminals b5", "{a}_clear", "clear droop (w: the 1PG's CLR)"),
+    FieldLine(
+        "PP",
+        _DRIVE_IN,
+        "pp_pulses, levels b0",
+        "{a}_pulse",
+        "pulse train: complete pulses and rest level (w: the 1PG's FP)",
+    ),
+    FieldLine(
+        "NP",
+        _DRIVE_IN,
+        "np_pulses, levels b1",
+        "{a}_sign",
+        "sign (direction) line (w: the 1PG's RP)",
+    ),
+    FieldLine("OP", _DRIVE_OUT, "outputs b0", "{a}_zero", "encoder Z phase (w: to the 1PG's PG0)"),
+    FieldLine("INP", _DRIVE_OUT, "outputs b1", "{a}_inp", "in position"),
+    FieldLine("ALM", _DRIVE_OUT, "outputs b2", "{a}_alm", "no alarm (normally closed)"),
+    FieldLine("RD", _DRIVE_OUT, "outputs b3", "servo_ready", "ready (the four in series)"),
+    FieldLine("shaft", _DRIVE_OUT, "position_enc", "-", "shaft position to the mechanics, enc"),
+    FieldLine(
+        "DOG", "MechState", "switches b3k+0", "{a}_dog", "near-point DOG (k = 0..3: x, y, z, w)"
+    ),
+    FieldLine(
+        "limit min",
+        "MechState",
+        "switches b3k+1",
+        "x_front_limit, {a}_minus_limit",
+        "min-side limit switch tripped",
+    ),
+    FieldLine(
+        "limit max",
+        "MechState",
+        "switches b3k+2",
+        "x_rear_limit, {a}_plus_limit",
+        "max-side limit switch tripped",
+    ),
+    FieldLine("gripper", "MechInterval", "flags b0", "gripper", "gripper solenoid, ON = close"),
+    FieldLine(
+        "gripper closed", "MechState", "gripper_closed", "gripper_closed", "gripper closed sensor"
+    ),
+)
+
+
+def _check_lines() -> None:
+    """Every wiring signal a line names exists in the cell's wiring table, for at least one
+    axis where it names `{a}` (checked at import)."""
+    known = set(INPUT_SIGNALS) | set(OUTPUT_SIGNALS)
+    for line in LINES:
+        for sig in line.signal.split(", "):
+            if sig != "-" and not any(sig.replace("{a}", a) in known for a in AXES):
+                raise AssertionError(f"field line {line.name}: no wiring signal {sig!r}")
+
+
+_check_lines()
+
+
+def lines_table() -> str:
+    """LINES as the Markdown table docs/services.md shows."""
+    rows = ["| line | frame | field | wiring signal | meaning |", "|---|---|---|---|---|"]
+    rows += [f"| {x.name} | {x.frame} | {x.field} | {x.signal} | {x.meaning} |" for x in LINES]
+    return "\n".join(rows) + "\n"
+
+
+# ---- the frames --------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class Hello:
+    """Station → master on connect: the link version and the devices it carries."""
+
+    version: int
+    devices: tuple[str, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Welcome:
+    """Master → station: accepted; the shafts' positions now (enc) and the virtual time."""
+
+    version: int
+    now_ns: int
+    shafts_enc: tuple[int, int, int, int]
+
+
+@dataclass(frozen=True, slots=True)
+class Refuse:
+    """Either way, then the connection closes: why (one line)."""
+
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class DriveInterval:
+    """Master → drive: the interval [now_ns, now_ns + dt_ns), the terminals
+    (SON, LSP, LSN, EM2, RES, CR) and what PP and NP carried over it."""
+
+    axis: int
+    seq: int
+    now_ns: int
+    dt_ns: int
+    terminals: tuple[bool, bool, bool, bool, bool, bool]
+    pp: LineSignal
+    np: LineSignal
+
+
+@dataclass(frozen=True, slots=True)
+class DriveState:
+    """Drive → master at the interval's end: (OP, INP, ALM, RD) and the shaft (enc)."""
+
+    axis: int
+    seq: int
+    outputs: tuple[bool, bool, bool, bool]
+    position_enc: int
+
+
+@dataclass(frozen=True, slots=True)
+class MechInterval:
+    """Master → mechanics: the shafts where the interval left them, the gripper solenoid.
+    With `local_shafts` (flags b1) the station carries every drive too and takes their shafts
+    from this very interval (the master sent their DriveIntervals first, in the same write):
+    one round trip instead of two."""
+
+    seq: int
+    now_ns: int
+    dt_ns: int
+    shafts_enc: tuple[int, int, int, int]
+    grip: bool
+    local_shafts: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class MechState:
+    """Mechanics → master: per axis (dog, limit_min, limit_max), the gripper sensor, and how
+    many boxes have been put down so far."""
+
+    seq: int
+    switches: tuple[tuple[bool, bool, bool], ...]
+    gripper_closed: bool
+    placed: int
+
+
+@dataclass(frozen=True, slots=True)
+class SnapshotRequest:
+    """Master → station: send your devices' state (between intervals)."""
+
+
+@dataclass(frozen=True, slots=True)
+class SnapshotReply:
+    """Station → master: the devices' snapshots as JSON text (UTF-8)."""
+
+    json_text: str
+
+
+Frame = (
+    Hello
+    | Welcome
+    | Refuse
+    | DriveInterval
+    | DriveState
+    | MechInterval
+    | MechState
+    | SnapshotRequest
+    | SnapshotReply
+)
+
+T_HELLO, T_WELCOME, T_REFUSE = 0x01, 0x02, 0x03
+T_DRIVE_INTERVAL, T_DRIVE_STATE = 0x10, 0x11
+T_MECH_INTERVAL, T_MECH_STATE = 0x20, 0x21
+T_SNAPSHOT_REQUEST, T_SNAPSHOT_REPLY = 0x30, 0x31
+
+_HEAD = struct.Struct(">IB")  # length of what follows (type + body), type
+_HELLO = struct.Struct(">HB")  # version, device bits (b0-b3 drives x, y, z, w; b4 mechanics)
+_WELCOME = struct.Struct(">HQ4q")  # version, now_ns, four shafts
+_DRIVE_INTERVAL = struct.Struct(">BIQIBIIB")  # axis, seq, now, dt, terminals, pp, np, levels
+_DRIVE_STATE = struct.Struct(">BIBq")  # axis, seq, outputs, position_enc
+_MECH_INTERVAL = struct.Struct(">IQI4qB")  # seq, now, dt, shafts, flags (b0 grip, b1 local)
+_MECH_STATE = struct.Struct(">IHBI")  # seq, switches, gripper_closed, placed
+_FIXED = {
+    T_HELLO: _HELLO.size,
+    T_WELCOME: _WELCOME.size,
+    T_DRIVE_INTERVAL: _DRIVE_INTERVAL.size,
+    T_DRIVE_STATE: _DRIVE_STATE.size,
+    T_MECH_INTERVAL: _MECH_INTERVAL.size,
+    T_MECH_STATE: _MECH_STATE.size,
+    T_SNAPSHOT_REQUEST: 0,
+}
+_VARIABLE = (T_REFUSE, T_SNAPSHOT_REPLY)
+
+
+def _bits(flags: tuple[bool, ...]) -> int:
+    """Bit i set where flags[i] is true (b0 first)."""
+    value = 0
+    for i, f in enumerate(flags):
+        if f:
+            value |= 1 << i
+    return value
+
+
+def _flags(value: int, n: int) -> tuple[bool, ...]:
+    return tuple(bool(value >> i & 1) for i in range(n))
+
+
+# Lookup tables for the per-interval frames (bits <-> flag tuples; built once).
+_TERMINALS = tuple(_flags(v, 6) for v in range(64))
+_OUTPUTS = tuple(_flags(v, 4) for v in range(16))
+_TERMINAL_BITS = {f: v for v, f in enumerate(_TERMINALS)}
+_OUTPUT_BITS = {f: v for v, f in enumerate(_OUTPUTS)}
+_SWITCHES = tuple(
+    tuple(
+        (bool(v >> 3 * k & 1), bool(v >> 3 * k + 1 & 1), bool(v >> 3 * k + 2 & 1)) for k in range(4)
+    )
+    for v in range(1 << 12)
+)
+_SWITCH_BITS = {f: v for v, f in enumerate(_SWITCHES)}
+
+
+# The two frames of every interval and drive, packed head and body in one call.
+_DRIVE_INTERVAL_FRAME = struct.Struct(">IB" + _DRIVE_INTERVAL.format[1:])
+_DRIVE_STATE_FRAME = struct.Struct(">IB" + _DRIVE_STATE.format[1:])
+
+
+def drive_interval_bytes(
+    axis: int,
+    seq: int,
+    now_ns: int,
+    dt_ns: int,
+    terminals: tuple[bool, ...],
+    pp: LineSignal,
+    np: LineSignal,
+) -> bytes:
+    """encode(DriveInterval(...)) without building the frame object (the per-interval path)."""
+    return _DRIVE_INTERVAL_FRAME.pack(
+        _DRIVE_INTERVAL.size + 1, T_DRIVE_INTERVAL, axis, seq, now_ns, dt_ns,
+        _TERMINAL_BITS[terminals], pp.pulses, np.pulses, pp.level | np.level << 1,
+    )  # fmt: skip
+
+
+def drive_state_bytes(
+    axis: int, seq: int, outputs: tuple[bool, bool, bool, bool], position_enc: int
+) -> bytes:
+    """encode(DriveState(...)) without building the frame object (the per-interval path)."""
+    return _DRIVE_STATE_FRAME.pack(
+        _DRIVE_STATE.size + 1, T_DRIVE_STATE, axis, seq, _OUTPUT_BITS[outputs], position_enc
+    )
+
+
+def encode(frame: Frame) -> bytes:
+    """The frame's bytes, length prefix included."""
+    if isinstance(frame, DriveInterval):
+        f = frame
+        return drive_interval_bytes(f.axis, f.seq, f.now_ns, f.dt_ns, f.terminals, f.pp, f.np)
+    if isinstance(frame, DriveState):
+        return drive_state_bytes(frame.axis, frame.seq, frame.outputs, frame.position_enc)
+    if isinstance(frame, MechInterval):
+        body = _MECH_INTERVAL.pack(
+            frame.seq,
+            frame.now_ns,
+            frame.dt_ns,
+            *frame.shafts_enc,
+            frame.grip | frame.local_shafts << 1,
+        )
+        kind = T_MECH_INTERVAL
+    elif isinstance(frame, MechState):
+        switches = _SWITCH_BITS[frame.switches]
+        body = _MECH_STATE.pack(frame.seq, switches, frame.gripper_closed, frame.placed)
+        kind = T_MECH_STATE
+    elif isinstance(frame, Hello):
+        unknown = set(frame.devices) - set(DEVICES)
+        if unknown or not frame.devices:
+            raise FieldLinkError(f"hello: devices {frame.devices} (known: {', '.join(DEVICES)})")
+        bits = _bits(tuple(d in frame.devices for d in DEVICES))
+        body, kind = _HELLO.pack(frame.version, bits), T_HELLO
+    elif isinstance(frame, Welcome):
+        body, kind = _WELCOME.pack(frame.version, frame.now_ns, *frame.shafts_enc), T_WELCOME
+    elif isinstance(frame, Refuse):
+        body, kind = frame.reason.encode("utf-8"), T_REFUSE
+    elif isinstance(frame, SnapshotRequest):
+        body, kind = b"", T_SNAPSHOT_REQUEST
+    else:
+        body, kind = frame.json_text.encode("utf-8"), T_SNAPSHOT_REPLY
+    return _HEAD.pack(len(body) + 1, kind) + body
+
+
+def decode_body(kind: int, body: bytes) -> Frame:
+    """One frame from its type and body (the length already checked)."""
+    if kind == T_DRIVE_INTERVAL:
+        axis, seq, now, dt, term, pp, np, levels = _DRIVE_INTERVAL.unpack(body)
+        return DriveInterval(
+            axis,
+            seq,
+            now,
+            dt,
+            _TERMINALS[term],
+            LineSignal(pp, bool(levels & 1)),
+            LineSignal(np, bool(levels & 2)),
+        )
+    if kind == T_DRIVE_STATE:
+        axis, seq, outs, pos = _DRIVE_STATE.unpack(body)
+        return DriveState(axis, seq, _OUTPUTS[outs], pos)
+    if kind == T_MECH_INTERVAL:
+        seq, now, dt, x, y, z, w, flags = _MECH_INTERVAL.unpack(body)
+        return MechInterval(seq, now, dt, (x, y, z, w), bool(flags & 1), bool(flags & 2))
+    if kind == T_MECH_STATE:
+        seq, sw, closed, placed = _MECH_STATE.unpack(body)
+        return MechState(seq, _SWITCHES[sw], bool(closed), placed)
+    if kind == T_HELLO:
+        version, bits = _HELLO.unpack(body)
+        if bits >> len(DEVICES) or not bits:
+            raise FieldLinkError(f"hello: device bits 0x{bits:02x} (b0-b4: {', '.join(DEVICES)})")
+        return Hello(version, tuple(d for i, d in enumerate(DEVICES) if bits >> i & 1))
+    if kind == T_WELCOME:
+        version, now, x, y, z, w = _WELCOME.unpack(body)
+        return Welcome(version, now, (x, y, z, w))
+    try:
+        text = body.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise FieldLinkError(f"frame type 0x{kind:02x}: text is not UTF-8 ({exc})") from None
+    if kind == T_REFUSE:
+        return Refuse(text)
+    if kind == T_SNAPSHOT_REPLY:
+        return SnapshotReply(text)
+    return SnapshotRequest()
+
+
+class FrameReader:
+    """Bytes in (any split), complete frames out; a malformed frame raises FieldLinkError
+    naming its type, length and the rule (the connection must then be closed)."""
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+
+    def feed(self, data: bytes) -> list[Frame]:
+        """Append `data`; return every frame now complete (possibly none)."""
+        buf = self._buf
+        buf += data
+        frames: list[Frame] = []
+        pos = 0
+        size = len(buf)
+        while size - pos >= 5:
+            length, kind = _HEAD.unpack_from(buf, pos)
+            if not 1 <= length <= MAX_FRAME_BYTES:
+                raise FieldLinkError(f"frame length {length}: must be 1-{MAX_FRAME_BYTES}")
+            fixed = _FIXED.get(kind)
+            if fixed is None and kind not in _VARIABLE:
+                raise FieldLinkError(f"frame type 0x{kind:02x}: unknown (length {length})")
+            if fixed is not None and length != fixed + 1:
+                raise FieldLinkError(
+                    f"frame type 0x{kind:02x}: length {length}, must be {fixed + 1}"
+                )
+            if size - pos < 4 + length:
+                break
+            frames.append(decode_body(kind, bytes(buf[pos + 5 : pos + 4 + length])))
+            pos += 4 + length
+        if pos:
+            del buf[:pos]
+        return frames
+
+    @property
+    def pending_bytes(self) -> int:
+        """Bytes of an incomplete frame held back."""
+        return len(self._buf)
+
+
+def check_version(hello_version: int, *, ours: int = VERSION, peer: str = "station") -> None:
+    """Refuse a peer whose link version is not ours, naming both."""
+    if hello_version != ours:
+        raise FieldLinkError(
+            f"field link version mismatch: {peer} speaks version {hello_version}, "
+            f"this side speaks version {ours}"
+        )

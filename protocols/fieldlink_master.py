@@ -1,0 +1,336 @@
+"""The field link's master side (the PLC service): stations join, every interval one exchange.
+
+The master listens (TCP or a Unix socket); each field service connects, says Hello with its
+version and devices, and is welcomed with the shafts' positions and the virtual time, then
+reports its lines once. Per interval `interval()` sends every drive its DriveInterval, waits
+for the DriveStates, then sends the mechanics its MechInterval and waits for the MechState.
+A station that closes, breaks the protocol, or does not answer within `reply_timeout_s` is a
+dead device from then on: its connection is closed (a late answer is never applied, no
+interval is sent twice) and its drive reads as unpowered (no RD, no INP, ALM open); only a
+fresh connection (a new Hello: a power-on) brings it back.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import os
+from dataclasses import dataclass, field
+from types import TracebackType
+from typing import Any
+
+from emulator.cell.plc_side import DEAD_DRIVE, DriveOutputs, FieldCommand, Switches4
+from emulator.mechanics.robot import SwitchStates
+from protocols.fieldlink import (
+    AXES,
+    MECHANICS,
+    VERSION,
+    DriveState,
+    FieldLinkError,
+    Frame,
+    FrameReader,
+    Hello,
+    MechInterval,
+    MechState,
+    Refuse,
+    SnapshotReply,
+    SnapshotRequest,
+    Welcome,
+    check_version,
+    drive_interval_bytes,
+    encode,
+)
+
+log = logging.getLogger(__name__)
+HELLO_TIMEOUT_S = 5.0
+STOPPING = "master stopping"
+
+
+class _Station(asyncio.Protocol):
+    """One field service's connection: its hello first, then its devices' answers."""
+
+    def __init__(self, master: FieldMaster) -> None:
+        self.master = master
+        self.frames = FrameReader()
+        self.transport: asyncio.Transport | None = None
+        self.name = "?"
+        self.devices: tuple[str, ...] = ()
+        self.joined = False  # hello accepted
+        self.join_due = 0  # join reports still due (one per device, seq 0)
+        self.awaiting = 0  # replies still due for the current exchange
+        self.snapshot: asyncio.Future[str] | None = None
+        self.alive = True
+        self.hello_timer: asyncio.TimerHandle | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport  # type: ignore[assignment]
+        peer = transport.get_extra_info("peername")
+        self.name = f"{peer[0]}:{peer[1]}" if isinstance(peer, tuple) else "unix socket"
+        self.hello_timer = asyncio.get_running_loop().call_later(
+            HELLO_TIMEOUT_S, self.refuse, f"no hello within {HELLO_TIMEOUT_S:g} s"
+        )
+
+    def data_received(self, data: bytes) -> None:
+        try:
+            frames = self.frames.feed(data)
+            if not self.joined and frames:
+                self.master._hello(self, frames.pop(0))
+            for f in frames:
+                self.master._answer(self, f)
+        except FieldLinkError as exc:
+            if self.joined:
+                self.master._drop(self, str(exc))
+            else:
+                self.refuse(str(exc))
+
+    def refuse(self, reason: str) -> None:
+        """Say why, then close (before the hello was accepted)."""
+        log.warning("field link: refused %s: %s", self.name, reason)
+        self.alive = False
+        if self.transport is not None and not self.transport.is_closing():
+            self.transport.write(encode(Refuse(reason)))
+            self.transport.close()
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        if self.hello_timer is not None:
+            self.hello_timer.cancel()
+        if self.joined:
+            self.master._drop(self, f"connection lost ({exc})" if exc else "closed the link")
+
+
+@dataclass
+class FieldImage:
+    """What the master knows of the field: the last lines each device reported."""
+
+    outputs: dict[str, DriveOutputs]
+    shafts_enc: dict[str, int]
+    switches: Switches4
+    gripper_closed: bool = False
+    placed: int = 0
+    alive: dict[str, bool] = field(default_factory=dict)
+
+
+class FieldMaster:
+    """Listens for field stations and runs the per-interval exchange (see the module doc)."""
+
+    def __init__(
+        self,
+        *,
+        shafts_enc: dict[str, int],
+        switches: Switches4,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        path: str | None = None,
+        reply_timeout_s: float = 10.0,
+    ) -> None:
+        self.host, self.port, self.path = host, port, path
+        self.reply_timeout_s = reply_timeout_s
+        self.image = FieldImage(
+            outputs={a: DEAD_DRIVE for a in AXES},
+            shafts_enc=dict(shafts_enc),
+            switches=switches,
+            alive={d: False for d in (*AXES, MECHANICS)},
+        )
+        self.now_ns = 0
+        self.seq = 0
+        self.deaths = 0
+        self._owner: dict[str, _Station] = {}
+        self._server: asyncio.Server | None = None
+        self._done: asyncio.Future[None] | None = None
+        self._current: tuple[_Station, ...] = ()
+        self._last_switches: object = None
+        self._joined = asyncio.Event()
+
+    # ---- lifetime ----
+    async def __aenter__(self) -> FieldMaster:
+        loop = asyncio.get_running_loop()
+        if self.path is not None:
+            self._server = await loop.create_unix_server(lambda: _Station(self), self.path)
+        else:
+            self._server = await loop.create_server(
+                lambda: _Station(self), self.host, self.port, reuse_address=True
+            )
+        log.info("field link listening on %s", self.address)
+        return self
+
+    async def __aexit__(
+        self, et: type[BaseException] | None, e: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if self._server is not None:
+            self._server.close()
+        for st in set(self._owner.values()):
+            self._drop(st, STOPPING)
+        if self._server is not None:
+            await self._server.wait_closed()
+        if self.path is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.path)
+
+    @property
+    def address(self) -> str:
+        """host:port (the real port when port 0 was asked), or the socket path."""
+        if self.path is not None:
+            return self.path
+        assert self._server is not None
+        host, port = self._server.sockets[0].getsockname()[:2]
+        return f"{host}:{port}"
+
+    def present(self) -> set[str]:
+        """Devices whose station is connected now."""
+        return set(self._owner)
+
+    async def wait_for(self, devices: set[str], timeout_s: float | None = None) -> None:
+        """Until every device in `devices` has a station (TimeoutError after timeout_s)."""
+        async with asyncio.timeout(timeout_s):
+            while not all(self.image.alive[d] for d in devices):
+                self._joined.clear()
+                await self._joined.wait()
+
+    # ---- connections ----
+    def _hello(self, st: _Station, hello: Frame) -> None:
+        if not isinstance(hello, Hello):
+            raise FieldLinkError(f"expected a hello first, got {type(hello).__name__}")
+        check_version(hello.version, peer=f"station {st.name}")
+        taken = [d for d in hello.devices if d in self._owner]
+        if taken:
+            raise FieldLinkError(f"devices {', '.join(taken)} already connected")
+        if st.hello_timer is not None:
+            st.hello_timer.cancel()
+        peer, st.name, st.devices = st.name, "+".join(hello.devices), hello.devices
+        shafts = tuple(self.image.shafts_enc[a] for a in AXES)
+        assert st.transport is not None
+        st.transport.write(encode(Welcome(VERSION, self.now_ns, shafts)))  # type: ignore[arg-type]
+        for d in hello.devices:
+            self._owner[d] = st
+        st.joined = True
+        st.join_due = len(hello.devices)  # each device reports its lines once on joining
+        log.info("field link: %s joined from %s", st.name, peer)
+
+    def _answer(self, st: _Station, f: Frame) -> None:
+        image = self.image
+        if isinstance(f, DriveState):
+            axis = AXES[f.axis] if f.axis < 4 else "?"
+            if axis not in st.devices:
+                raise FieldLinkError(f"{st.name}: state of drive {axis}, not its own")
+            image.outputs[axis] = f.outputs
+            image.shafts_enc[axis] = f.position_enc
+        elif isinstance(f, MechState):
+            if MECHANICS not in st.devices:
+                raise FieldLinkError(f"{st.name}: mechanics state, not its device")
+            sw = f.switches
+            if sw != self._last_switches:  # (the same SwitchStates objects while unchanged)
+                self._last_switches = sw
+                image.switches = tuple(SwitchStates(*s) for s in sw)  # type: ignore[assignment]
+            image.gripper_closed = f.gripper_closed
+            image.placed = f.placed
+        elif isinstance(f, SnapshotReply) and st.snapshot is not None:
+            st.snapshot.set_result(f.json_text)
+            st.snapshot = None
+            return
+        else:
+            raise FieldLinkError(f"{st.name}: unexpected {type(f).__name__}")
+        if f.seq:
+            st.awaiting -= 1
+            if not st.awaiting:
+                self._check_done()
+        else:
+            st.join_due -= 1
+            if not st.join_due:
+                for d in st.devices:
+                    image.alive[d] = True
+                self._joined.set()
+
+    def _drop(self, st: _Station, why: str) -> None:
+        """The station is gone: its devices are dead until a new connection."""
+        if not st.alive:
+            return
+        st.alive = False
+        st.awaiting = 0
+        self.deaths += 1
+        level = logging.INFO if why == STOPPING else logging.WARNING
+        log.log(level, "field link: %s lost (%s): dead from t=%d ns", st.name, why, self.now_ns)
+        for d in st.devices:
+            if self._owner.get(d) is st:
+                del self._owner[d]
+            self.image.alive[d] = False
+            if d in self.image.outputs:
+                self.image.outputs[d] = DEAD_DRIVE
+        if st.snapshot is not None and not st.snapshot.done():
+            st.snapshot.set_exception(FieldLinkError(f"{st.name} lost: {why}"))
+        if st.transport is not None:
+            st.transport.close()
+        self._check_done()
+
+    def _check_done(self) -> None:
+        done = self._done
+        if done is not None and not done.done() and all(not s.awaiting for s in self._current):
+            done.set_result(None)
+
+    # ---- the exchange ----
+    async def interval(self, now_ns: int, dt_ns: int, command: FieldCommand) -> None:
+        """One interval: the drives' frames, their answers, the mechanics' frame, its answer
+        (in one round trip when one station carries all of them)."""
+        terminals, lines, grip = command
+        self.seq = seq = self.seq + 1
+        self.now_ns = now_ns
+        alive, owner = self.image.alive, self._owner
+        sent: dict[_Station, list[bytes]] = {}
+        for k, axis in enumerate(AXES):
+            if alive[axis]:
+                pp, np = lines[k]
+                frame = drive_interval_bytes(k, seq, now_ns, dt_ns, terminals[k], pp, np)
+                sent.setdefault(owner[axis], []).append(frame)
+        mech = owner.get(MECHANICS) if alive[MECHANICS] else None
+        local = mech is not None and len(sent) == 1 and mech in sent and len(sent[mech]) == 4
+        if local:
+            shafts = (0, 0, 0, 0)
+            sent[mech].append(encode(MechInterval(seq, now_ns, dt_ns, shafts, grip, True)))  # type: ignore[index]
+        await self._exchange(sent)
+        if mech is not None and not local and mech.alive:
+            s = self.image.shafts_enc
+            shafts = (s["x"], s["y"], s["z"], s["w"])
+            await self._exchange({mech: [encode(MechInterval(seq, now_ns, dt_ns, shafts, grip))]})
+        self.now_ns = now_ns + dt_ns
+
+    async def _exchange(self, sent: dict[_Station, list[bytes]]) -> None:
+        if not sent:
+            return
+        loop = asyncio.get_running_loop()
+        self._done = done = loop.create_future()
+        self._current = tuple(sent)
+        for st, chunks in sent.items():
+            st.awaiting = len(chunks)
+            assert st.transport is not None
+            st.transport.write(b"".join(chunks))
+        timer = loop.call_later(self.reply_timeout_s, self._late)
+        try:
+            await done
+        finally:
+            timer.cancel()
+            self._done = None
+
+    def _late(self) -> None:
+        """The reply deadline passed: every station still owing an answer is dead."""
+        for st in self._current:
+            if st.awaiting:
+                self._drop(st, f"no answer within {self.reply_timeout_s * 1e3:g} ms")
+
+    async def snapshots(self) -> dict[str, Any]:
+        """Every live station's devices' snapshots (JSON objects merged), between intervals."""
+        loop = asyncio.get_running_loop()
+        futures = []
+        for st in {s for s in self._owner.values() if s.alive}:
+            st.snapshot = loop.create_future()
+            futures.append(st.snapshot)
+            assert st.transport is not None
+            st.transport.write(encode(SnapshotRequest()))
+        merged: dict[str, Any] = {"drives": {}, "last_inputs": {}}
+        async with asyncio.timeout(self.reply_timeout_s):
+            for text in await asyncio.gather(*futures):
+                part = json.loads(text)
+                merged["drives"].update(part.pop("drives", {}))
+                merged["last_inputs"].update(part.pop("last_inputs", {}))
+                merged.update(part)
+        return merged

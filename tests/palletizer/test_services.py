@@ -1,0 +1,254 @@
+"""The cell as services: `palletizer plc`, `drive`, `mechanics` and `health` as real processes on
+loopback TCP, checked from outside with pyModbusTCP (a client we did not write).
+
+The dead-drive test kills the y drive's process (SIGKILL) in the middle of a paced move and
+checks what the cabinet would show: the y drive's INP and ALM inputs drop (ALM is normally
+closed: OFF = alarm), RD of the series chain drops, the program raises its y drive alarm bit
+(alarm_code bit 1, docs/register-map.md) and stops the axes; a fresh drive process, a reset
+and a homing bring the cell back.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from pyModbusTCP.client import ModbusClient
+
+from protocols.contract import INDEX
+from tests.e2e.conftest import read_line
+from tests.helpers.services import SEPARATE, field_services, start_service, stop
+
+BANNER = re.compile(r"Modbus TCP on (?P<host>[\d.]+):(?P<port>\d+), field link on (?P<link>\S+),")
+X_Y_INP, X_Y_ALM, X_RD = 0o16, 0o22, 0o25  # the cell's wiring (docs/cell.md)
+X_INPUTS_ADDRESS = 0x3400  # discrete inputs: X from 0x3400 (docs/modbus.md)
+Y_DRIVE_ALARM_BIT = 1 << 1
+
+
+@dataclass
+class Plc:
+    proc: subprocess.Popen[str]
+    modbus: ModbusClient
+    link: str
+    port: int
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "palletizer.cli", *args]
+
+
+@contextlib.contextmanager
+def running_plc(*args: str) -> Iterator[Plc]:
+    link = () if "--link" in args else ("--link", "127.0.0.1:0")
+    proc = subprocess.Popen(
+        _cli("plc", "--port", "0", "--log-level", "warning", *link, *args),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = read_line(proc.stdout, 20.0)
+        m = BANNER.search(line)
+        assert m is not None, (line, proc.stderr.read() if proc.poll() is not None else "")
+        client = ModbusClient(host=m["host"], port=int(m["port"]), timeout=3.0)
+        yield Plc(proc, client, m["link"], int(m["port"]))
+        client.close()
+    finally:
+        stop(proc)
+
+
+def _wait(what: str, done: Callable[[], bool], timeout_s: float = 180.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not done():
+        assert time.monotonic() < deadline, f"{what}: not within {timeout_s} s"
+        time.sleep(0.02)
+
+
+def _m(plc: Plc, name: str) -> bool:
+    bits = plc.modbus.read_coils(INDEX[name], 1)
+    assert bits is not None, plc.modbus.last_error_as_txt
+    return bool(bits[0])
+
+
+def _x(plc: Plc, index: int) -> bool:
+    bits = plc.modbus.read_discrete_inputs(X_INPUTS_ADDRESS + index, 1)
+    assert bits is not None, plc.modbus.last_error_as_txt
+    return bool(bits[0])
+
+
+def _d(plc: Plc, d: int, count: int = 1) -> list[int]:
+    words = plc.modbus.read_holding_registers(d, count)
+    assert words is not None, plc.modbus.last_error_as_txt
+    return list(words)
+
+
+def _command(plc: Plc, name: str) -> None:
+    assert plc.modbus.write_single_coil(INDEX[name], True), plc.modbus.last_error_as_txt
+
+
+def _s32_words(value: int) -> list[int]:
+    v = value & 0xFFFFFFFF
+    return [v & 0xFFFF, v >> 16]
+
+
+def _positions(plc: Plc) -> list[int]:
+    return _d(plc, INDEX["position_x"], 8)
+
+
+def _home(plc: Plc) -> None:
+    _command(plc, "cmd_home")
+    _wait("homing", lambda: _m(plc, "st_homed") and not _m(plc, "st_homing"))
+
+
+def test_a_drive_killed_mid_move_is_a_dead_drive_and_reset_and_homing_recover() -> None:
+    with running_plc("--speed", "20") as plc, field_services(plc.link, SEPARATE) as procs:
+        # the clock starts once all five have joined; Modbus is served at END of scan
+        _wait("clock running", lambda: plc.modbus.read_coils(0, 1) is not None)
+        _wait("servo ready", lambda: _m(plc, "st_servo_ready"))
+        _home(plc)
+        # a long y move (100,000 pulses at 10 kHz: 10 s of virtual time)
+        words = [w for v in (0, 100_000, 0, 0) for w in _s32_words(v)]
+        assert plc.modbus.write_multiple_registers(INDEX["target_x"], words)
+        freqs = [w for v in (0, 10_000, 0, 0) for w in _s32_words(v)]
+        assert plc.modbus.write_multiple_registers(INDEX["freq_x"], freqs)
+        _command(plc, "cmd_move")
+        _wait("moving", lambda: _m(plc, "st_moving"))
+        time.sleep(0.2)
+        assert _x(plc, X_Y_INP) is False or _x(plc, X_RD)  # still alive and moving
+        procs[1].send_signal(signal.SIGKILL)  # the y drive: SEPARATE is x, y, z, w, mech
+        procs[1].wait(timeout=10)
+        _wait("drive alarm", lambda: _d(plc, INDEX["alarm_code"])[0] & Y_DRIVE_ALARM_BIT)
+        assert _x(plc, X_Y_INP) is False
+        assert _x(plc, X_Y_ALM) is False  # normally closed: OFF = alarm (power lost)
+        assert _x(plc, X_RD) is False
+        assert _m(plc, "st_alarm") and not _m(plc, "st_servo_ready")
+        _wait("move ended", lambda: not _m(plc, "st_moving"))
+        seen: list[list[int]] = [_positions(plc)]
+
+        def settled() -> bool:  # the pulse output decelerates to a stop (program: 100 ms)
+            time.sleep(0.3)  # up to 6 s of virtual time
+            seen.append(_positions(plc))
+            return seen[-1] == seen[-2]
+
+        _wait("axes stopped", settled, timeout_s=30)
+        y_pls = seen[-1][2] | seen[-1][3] << 16
+        assert 0 < y_pls < 100_000  # stopped part way
+        # the drive comes back: a fresh process (a power-on), then reset and homing
+        procs[1] = start_service(("drive", "--axis", "y"), plc.link)
+        _wait("servo ready again", lambda: _x(plc, X_RD) and _x(plc, X_Y_ALM))
+        _command(plc, "cmd_reset")
+        _wait("reset", lambda: not _m(plc, "st_alarm"))
+        _home(plc)
+        assert _d(plc, INDEX["alarm_code"])[0] == 0
+        assert _m(plc, "st_homed")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_sigterm_stops_every_service_with_status_0_and_frees_its_ports() -> None:
+    health = _free_port()
+    with running_plc("--speed", "1", "--health-port", str(health)) as plc:
+        probe = subprocess.run(
+            _cli("health", "--port", str(health)),
+            capture_output=True,
+            text=True,
+            timeout=30,
+            check=False,
+        )
+        assert probe.returncode == 1 and probe.stdout.startswith("starting plc")
+        with field_services(plc.link, SEPARATE) as procs:
+            _wait(
+                "running",
+                lambda: (
+                    subprocess.run(
+                        _cli("health", "--port", str(health)),
+                        capture_output=True,
+                        timeout=30,
+                        check=False,
+                    ).returncode
+                    == 0
+                ),
+            )
+            for p in procs:
+                code, _, err = stop(p)
+                assert code == 0, err
+        plc.proc.send_signal(signal.SIGINT)
+        out, err = plc.proc.communicate(timeout=10)
+        assert plc.proc.returncode == 0, err
+        assert "palletizer plc: stopped after" in out
+        for port in (plc.port, int(plc.link.rpartition(":")[2]), health):
+            with socket.socket() as s:  # nothing listens any more
+                assert s.connect_ex(("127.0.0.1", port)) != 0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("drive",), "the following arguments are required: --axis"),
+        (("drive", "--axis", "q"), "argument --axis: invalid choice: 'q'"),
+        (("drive", "--axis", "x", "--link", "nowhere"), "--link 'nowhere': expected HOST:PORT"),
+        (("mechanics", "--drives", "x,x"), "--drives 'x,x': expected distinct axes"),
+        (("plc", "--speed", "fast"), "--speed 'fast': expected a factor"),
+        (("plc", "--field", "v"), "'v': unknown device 'v'"),
+        (("plc", "--dead-after-ms", "0"), "--dead-after-ms 0: must be ≥ 1"),
+        (("plc", "--log-level", "loud"), "argument --log-level: invalid choice: 'loud'"),
+        (("health",), "the following arguments are required: --port"),
+    ],
+)
+def test_a_bad_flag_gets_one_clear_line_and_status_2(args: tuple[str, ...], message: str) -> None:
+    r = subprocess.run(_cli(*args), capture_output=True, text=True, timeout=30, check=False)
+    assert r.returncode == 2
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"palletizer {args[0]}: error:") and message in last
+
+
+@pytest.mark.parametrize("service", ["plc", "drive", "mechanics", "health"])
+def test_every_service_has_help(service: str) -> None:
+    r = subprocess.run(
+        _cli(service, "--help"), capture_output=True, text=True, timeout=30, check=False
+    )
+    assert r.returncode == 0 and f"usage: palletizer {service}" in r.stdout
+
+
+def test_a_drive_with_no_plc_to_join_says_so_in_one_line() -> None:
+    port = _free_port()
+    r = subprocess.run(
+        _cli("drive", "--axis", "x", "--link", f"127.0.0.1:{port}", "--connect-timeout-s", "0.3"),
+        capture_output=True,
+        text=True,
+        timeout=30,
+        check=False,
+    )
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines()[-1].startswith("palletizer drive: error:")
+
+
+def test_all_services_in_one_process_run_the_cell_over_a_unix_socket(tmp_path: Path) -> None:
+    health = _free_port()
+    sock = tmp_path / "field.sock"
+    with running_plc("--field", "all", "--speed", "5", "--link", str(sock),
+                     "--health-port", str(health)) as plc:  # fmt: skip
+        _wait("clock running", lambda: plc.modbus.read_coils(0, 1) is not None)
+        _wait("servo ready", lambda: _m(plc, "st_servo_ready"))
+        probe = subprocess.run(_cli("health", "--port", str(health)), capture_output=True,
+                               text=True, timeout=30, check=False)  # fmt: skip
+        assert probe.returncode == 0
+        assert probe.stdout.startswith("ok plc") and "field=mechanics,w,x,y,z" in probe.stdout
+        assert plc.link == str(sock)
+        plc.proc.send_signal(signal.SIGTERM)
+        plc.proc.communicate(timeout=10)
+        assert plc.proc.returncode == 0
+    assert not sock.exists()  # the socket file is removed on a clean stop

@@ -1,0 +1,166 @@
+"""The field link's frame codec, from byte fixtures (no socket).
+
+Expected bytes are written out by hand from the layout in docs/services.md: a 4-byte
+big-endian length of what follows, the type byte, the body (big-endian struct fields).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from emulator.cell.wiring import INPUT_SIGNALS, OUTPUT_SIGNALS
+from emulator.signals import LineSignal
+from protocols.fieldlink import (
+    LINES,
+    VERSION,
+    DriveInterval,
+    DriveState,
+    FieldLinkError,
+    FrameReader,
+    Hello,
+    MechInterval,
+    MechState,
+    Refuse,
+    SnapshotReply,
+    SnapshotRequest,
+    Welcome,
+    check_version,
+    encode,
+    lines_table,
+)
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "services.md"
+
+# DriveInterval: axis 2 (z), seq 7, now 3 ms, dt 1 ms, SON+LSP+LSN+EM2 (0b001111),
+# PP 42 pulses resting OFF, NP 0 pulses resting ON (sign: forward).
+DRIVE_INTERVAL = DriveInterval(
+    2,
+    7,
+    3_000_000,
+    1_000_000,
+    (True, True, True, True, False, False),
+    LineSignal(42, False),
+    LineSignal(0, True),
+)
+DRIVE_INTERVAL_HEX = (
+    "0000001c"
+    "10"  # length 28 (type + 27-byte body), type 0x10
+    "02"
+    "00000007"
+    "00000000002dc6c0"
+    "000f4240"  # axis, seq, now_ns, dt_ns
+    "0f"
+    "0000002a"
+    "00000000"
+    "02"  # terminals, pp pulses, np pulses, levels (b1 = NP)
+)
+# DriveState: axis 0, seq 7, OP off, INP on, ALM on (no alarm), RD on; shaft -5 enc.
+DRIVE_STATE = DriveState(0, 7, (False, True, True, True), -5)
+DRIVE_STATE_HEX = "0000000f1100000000070efffffffffffffffb"
+
+
+def test_drive_interval_encodes_to_the_documented_bytes_and_back() -> None:
+    assert encode(DRIVE_INTERVAL).hex() == DRIVE_INTERVAL_HEX
+    assert FrameReader().feed(bytes.fromhex(DRIVE_INTERVAL_HEX)) == [DRIVE_INTERVAL]
+
+
+def test_drive_state_encodes_to_the_documented_bytes_and_back() -> None:
+    assert encode(DRIVE_STATE).hex() == DRIVE_STATE_HEX
+    assert FrameReader().feed(bytes.fromhex(DRIVE_STATE_HEX)) == [DRIVE_STATE]
+
+
+def test_mechanics_frames_pack_switches_three_bits_per_axis() -> None:
+    # x: DOG on; y: min limit; z: nothing; w: max limit → bits 0, 4, 11 → 0x0811
+    state = MechState(
+        9, ((True, False, False), (False, True, False), (False,) * 3, (False, False, True)), True, 3
+    )
+    assert encode(state).hex() == "0000000c210000000908110100000003"
+    interval = MechInterval(9, 0, 1_000_000, (1, -1, 0, 2), True, True)
+    raw = encode(interval)
+    assert raw[-1] == 0b11  # grip b0, local shafts b1
+    assert FrameReader().feed(raw + encode(state)) == [interval, state]
+
+
+def test_frames_split_anywhere_come_out_whole_and_in_order() -> None:
+    frames = [
+        Hello(VERSION, ("y", "mechanics")),
+        Welcome(VERSION, 5, (1, 2, 3, 4)),
+        DRIVE_INTERVAL,
+        DRIVE_STATE,
+        SnapshotRequest(),
+        SnapshotReply('{"drives": {}}'),
+        Refuse("version mismatch ünïcode"),
+    ]
+    blob = b"".join(encode(f) for f in frames)
+    for cut in range(1, len(blob)):
+        reader = FrameReader()
+        got = reader.feed(blob[:cut]) + reader.feed(blob[cut:])
+        assert got == frames, cut
+        assert reader.pending_bytes == 0
+
+
+def test_hello_carries_the_devices_as_bits() -> None:
+    assert encode(Hello(1, ("x", "w", "mechanics"))).hex() == "0000000401000119"
+
+
+@pytest.mark.parametrize(
+    ("hex_bytes", "message"),
+    [
+        ("0000000010", "frame length 0: must be 1-"),
+        ("ffffffff10", "frame length 4294967295"),
+        ("000000027f00", "frame type 0x7f: unknown (length 2)"),
+        ("00000003110000", "frame type 0x11: length 3, must be 15"),
+        ("0000000401000100", "hello: device bits 0x00"),
+        ("0000000401000120", "hello: device bits 0x20"),
+        ("0000000203ff", "frame type 0x03: text is not UTF-8"),
+    ],
+)
+def test_a_malformed_frame_is_refused_naming_the_rule(hex_bytes: str, message: str) -> None:
+    with pytest.raises(FieldLinkError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        FrameReader().feed(bytes.fromhex(hex_bytes))
+
+
+def test_an_incomplete_frame_waits_for_more_bytes() -> None:
+    reader = FrameReader()
+    assert reader.feed(bytes.fromhex(DRIVE_STATE_HEX)[:-1]) == []
+    assert reader.pending_bytes == 18  # all 19 bytes but the last
+
+
+def test_a_version_mismatch_names_both_versions() -> None:
+    with pytest.raises(
+        FieldLinkError, match="station speaks version 2, this side speaks version 1"
+    ):
+        check_version(2, ours=1)
+
+
+def test_every_line_names_a_signal_of_the_wiring_table() -> None:
+    known = set(INPUT_SIGNALS) | set(OUTPUT_SIGNALS)
+    named = {
+        sig.replace("{a}", a)
+        for line in LINES
+        for sig in line.signal.split(", ")
+        if sig != "-"
+        for a in "xyzw"
+    }
+    # every per-axis drive output and switch the PLC reads is carried by some line
+    for needed in (
+        "x_inp",
+        "w_alm",
+        "servo_ready",
+        "z_zero",
+        "y_dog",
+        "gripper_closed",
+        "servo_on",
+        "drive_reset",
+        "y_clear",
+        "z_pulse",
+        "x_sign",
+        "gripper",
+    ):
+        assert needed in named & known
+
+
+def test_the_docs_show_the_lines_table() -> None:
+    assert lines_table() in DOCS.read_text(encoding="utf-8")

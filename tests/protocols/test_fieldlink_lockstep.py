@@ -1,0 +1,97 @@
+"""Lockstep over the field link: the PLC half here, the four drives and the mechanics as five
+real `palletizer` service processes on loopback TCP; the 2-box job gives the very state the
+in-process Cell gives (the complete snapshot's SHA-256, as benchmarks/fingerprint.py)."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from cellspec.loader import load_cell
+from emulator.cell import Cell
+from protocols.fieldlink import DEVICES, VERSION, FieldLinkError
+from protocols.fieldlink_runtime import LinkedCell
+from protocols.fieldlink_station import FieldStation
+from tests.helpers.services import SEPARATE, field_services, play_job, stop
+
+BOXES = 2
+
+
+def test_the_two_box_job_over_five_service_processes_is_bit_identical_to_the_cell() -> None:
+    desc = load_cell()
+    in_process = play_job(Cell(desc), desc, BOXES)
+    linked = LinkedCell(desc)
+    try:
+        with field_services(linked.address, SEPARATE) as procs:
+            linked.start(set(DEVICES))
+            over_link = play_job(linked, desc, BOXES)
+            assert linked.linked.master.deaths == 0
+            assert all(p.poll() is None for p in procs)  # every service still running
+    finally:
+        linked.close()
+    assert over_link == in_process
+
+
+def test_a_station_of_another_version_is_refused_naming_both_versions() -> None:
+    desc = load_cell()
+    linked = LinkedCell(desc)
+    try:
+        station = FieldStation(desc, ("x",), version=VERSION + 1)
+        with pytest.raises(FieldLinkError) as err:
+            linked.loop.run_until_complete(station.run(linked.address))
+        message = str(err.value)
+        assert message.startswith(f"refused by the plc at {linked.address}: ")
+        assert "field link version mismatch: station 127.0.0.1:" in message
+        assert f"speaks version {VERSION + 1}, this side speaks version {VERSION}" in message
+        assert linked.linked.master.present() == set()
+    finally:
+        linked.close()
+
+
+def test_a_second_station_for_the_same_drive_is_refused_and_the_first_keeps_it() -> None:
+    desc = load_cell()
+    linked = LinkedCell(desc)
+    try:
+        with field_services(linked.address, (("drive", "--axis", "y"),)) as (first,):
+            linked.start({"y"})
+            second = subprocess.Popen(
+                [sys.executable, "-m", "palletizer.cli", "drive", "--axis", "y",
+                 "--link", linked.address],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            )  # fmt: skip
+            while second.poll() is None:  # (the master answers it on this loop)
+                linked.loop.run_until_complete(asyncio.sleep(0.05))
+            code, _, err = _wait(second)
+            assert code == 2
+            assert "devices y already connected" in err
+            linked.step(5)  # the first one still answers
+            assert linked.linked.master.image.alive["y"]
+            assert first.poll() is None
+    finally:
+        linked.close()
+
+
+def test_a_service_whose_plc_goes_away_ends_and_never_reconnects() -> None:
+    desc = load_cell()
+    linked = LinkedCell(desc)
+    with field_services(linked.address, (("drive", "--axis", "x"),)) as (proc,):
+        linked.start({"x"})
+        linked.step(3)
+        linked.close()
+        code, _, err = stop(proc) if proc.poll() is not None else _wait(proc)
+    assert code == 1
+    assert "closed the field link" in err
+
+
+def _wait(proc: subprocess.Popen[str]) -> tuple[int, str, str]:
+    try:
+        out, err = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        os.kill(proc.pid, signal.SIGKILL)
+        out, err = proc.communicate()
+    return proc.returncode, out, err
