@@ -210,13 +210,24 @@ class FieldMaster:
 
     def _answer(self, st: _Station, f: Frame) -> None:
         image = self.image
+        if isinstance(f, SnapshotReply) and st.snapshot is not None:
+            st.snapshot.set_result(f.json_text)
+            st.snapshot = None
+            return
+        if not isinstance(f, DriveState | MechState):
+            raise FieldLinkError(f"{st.name}: unexpected {type(f).__name__}")
+        # only the interval asked, only once (seq 0: a device's one join report)
+        if f.seq != self.seq if f.seq else not st.join_due:
+            raise FieldLinkError(f"{st.name}: answer for interval {f.seq}, not asked")
+        if f.seq and not st.awaiting:
+            raise FieldLinkError(f"{st.name}: a second answer for interval {f.seq}")
         if isinstance(f, DriveState):
             axis = AXES[f.axis] if f.axis < 4 else "?"
             if axis not in st.devices:
                 raise FieldLinkError(f"{st.name}: state of drive {axis}, not its own")
             image.outputs[axis] = f.outputs
             image.shafts_enc[axis] = f.position_enc
-        elif isinstance(f, MechState):
+        else:
             if MECHANICS not in st.devices:
                 raise FieldLinkError(f"{st.name}: mechanics state, not its device")
             sw = f.switches
@@ -225,12 +236,6 @@ class FieldMaster:
                 image.switches = tuple(SwitchStates(*s) for s in sw)  # type: ignore[assignment]
             image.gripper_closed = f.gripper_closed
             image.placed = f.placed
-        elif isinstance(f, SnapshotReply) and st.snapshot is not None:
-            st.snapshot.set_result(f.json_text)
-            st.snapshot = None
-            return
-        else:
-            raise FieldLinkError(f"{st.name}: unexpected {type(f).__name__}")
         if f.seq:
             st.awaiting -= 1
             if not st.awaiting:

@@ -24,7 +24,7 @@ from emulator.cell.field import start_shafts
 from emulator.cell.plc_side import PlcSide
 from emulator.mechanics.robot import Robot
 from emulator.plc.devices import DeviceMemory
-from protocols.fieldlink import AXES
+from protocols.fieldlink import AXES, FieldLinkError
 from protocols.fieldlink_master import FieldMaster
 from protocols.pacing import MAX_CATCH_UP_SCANS, precise_event_loop, scans_due, wall_ns_of_scan
 
@@ -120,6 +120,11 @@ class LinkedPlc:
         """The multi-process cell's snapshot, in the in-process Cell's form (cell_snapshot):
         the PLC half here, the drives and the mechanics gathered from their services."""
         parts = await self.master.snapshots()
+        missing = [a for a in AXES if a not in parts["drives"]] + (
+            [] if "robot" in parts else ["mechanics"]
+        )
+        if missing:
+            raise FieldLinkError(f"snapshot: not connected: {', '.join(missing)}")
         return cell_snapshot(
             now_ns=self.now_ns,
             scans=self.scans,

@@ -13,7 +13,6 @@ import pytest
 from emulator.cell.wiring import INPUT_SIGNALS, OUTPUT_SIGNALS
 from emulator.signals import LineSignal
 from protocols.fieldlink import (
-    LINES,
     VERSION,
     DriveInterval,
     DriveState,
@@ -28,8 +27,8 @@ from protocols.fieldlink import (
     Welcome,
     check_version,
     encode,
-    lines_table,
 )
+from protocols.fieldlink_lines import LINES, lines_table
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "services.md"
 

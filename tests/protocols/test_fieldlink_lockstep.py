@@ -14,7 +14,17 @@ import pytest
 
 from cellspec.loader import load_cell
 from emulator.cell import Cell
-from protocols.fieldlink import DEVICES, VERSION, FieldLinkError
+from protocols.fieldlink import (
+    DEVICES,
+    VERSION,
+    DriveInterval,
+    DriveState,
+    FieldLinkError,
+    FrameReader,
+    Hello,
+    Welcome,
+    encode,
+)
 from protocols.fieldlink_runtime import LinkedCell
 from protocols.fieldlink_station import FieldStation
 from tests.helpers.services import SEPARATE, field_services, play_job, stop
@@ -95,3 +105,45 @@ def _wait(proc: subprocess.Popen[str]) -> tuple[int, str, str]:
         os.kill(proc.pid, signal.SIGKILL)
         out, err = proc.communicate()
     return proc.returncode, out, err
+
+
+def test_an_answer_for_an_interval_not_asked_kills_the_device_and_is_not_applied() -> None:
+    """A hand-written station (raw frames on a real socket) answers interval 1 twice: the
+    second answer is refused, the connection closed, the drive dead (not moved twice)."""
+    desc = load_cell()
+    linked = LinkedCell(desc)
+    loop = linked.loop
+    host, _, port = linked.address.rpartition(":")
+
+    async def rogue() -> tuple[asyncio.StreamReader, asyncio.StreamWriter]:
+        reader, writer = await asyncio.open_connection(host, int(port))
+        writer.write(encode(Hello(VERSION, ("x",))))
+        frames = FrameReader()
+        while not (got := frames.feed(await reader.read(4096))):
+            pass
+        assert isinstance(got[0], Welcome)
+        writer.write(encode(DriveState(0, 0, (False, True, True, True), 7)))  # join report
+        return reader, writer
+
+    try:
+        reader, writer = loop.run_until_complete(rogue())
+        linked.start({"x"})
+
+        async def answer_twice() -> None:
+            step = asyncio.ensure_future(linked.linked.step(1))
+            frames = FrameReader()
+            while not (got := frames.feed(await asyncio.wait_for(reader.read(4096), 10))):
+                pass
+            assert isinstance(got[0], DriveInterval) and got[0].seq == 1
+            writer.write(encode(DriveState(0, 1, (False, True, True, True), 8)))
+            await step
+            writer.write(encode(DriveState(0, 1, (False, True, True, True), 9)))
+            await asyncio.sleep(0.2)
+
+        loop.run_until_complete(answer_twice())
+        image = linked.linked.master.image
+        assert image.shafts_enc["x"] == 8  # the one asked-for answer, not the repeat
+        assert not image.alive["x"] and image.outputs["x"] == (False, False, False, False)
+        assert linked.linked.master.deaths == 1
+    finally:
+        linked.close()
