@@ -62,11 +62,12 @@ def lockstep(boxes: int) -> None:
         )
 
 
-def paced(seconds: float) -> None:
+def paced(seconds: float, one_station: bool) -> None:
     desc = load_cell()
     linked = LinkedCell(desc, reply_timeout_s=1.0)
+    topology, name = (ONE_STATION, "1 field service") if one_station else (SEPARATE, "5 services")
     try:
-        with field_services(linked.address, SEPARATE):
+        with field_services(linked.address, topology):
             linked.start(set(DEVICES))
             linked.memory.m[INDEX["cmd_home"]] = 1  # homing moves every axis for ~17 s
 
@@ -83,7 +84,7 @@ def paced(seconds: float) -> None:
     p50 = statistics.median(late_ms)
     p99 = late_ms[min(n - 1, int(n * 0.99))]
     print(
-        f"paced 1x, {seconds:g} s, 5 services: {n} scans, lateness p50 {p50:.3f} ms, "
+        f"paced 1x, {seconds:g} s, {name}: {n} scans, lateness p50 {p50:.3f} ms, "
         f"p99 {p99:.3f} ms, max {late_ms[-1]:.3f} ms (target p99 <= 1 ms); "
         f"dead devices {deaths}"
     )
@@ -95,12 +96,18 @@ def main() -> None:
     ap.add_argument("--paced-seconds", type=float, default=20.0, help="paced run length (20)")
     ap.add_argument("--paced-minutes", type=float, default=None, help="paced run, minutes")
     ap.add_argument("--no-paced", action="store_true")
+    ap.add_argument(
+        "--paced-one-station",
+        action="store_true",
+        help="paced against one field process carrying every device",
+    )
     ap.add_argument("--no-lockstep", action="store_true")
     args = ap.parse_args()
     if not args.no_lockstep:
         lockstep(args.boxes)
     if not args.no_paced:
-        paced(args.paced_minutes * 60 if args.paced_minutes else args.paced_seconds)
+        seconds = args.paced_minutes * 60 if args.paced_minutes else args.paced_seconds
+        paced(seconds, args.paced_one_station)
 
 
 if __name__ == "__main__":
