@@ -31,7 +31,7 @@ from types import ModuleType
 from cellspec.errors import PalletizerError
 from cellspec.loader import load_cell, to_toml
 from hmi.plan import job_to_dict, job_to_text, plan_job
-from palletizer import fault_cmd, hmi_cmd, serve, web_cmd
+from palletizer import fault_cmd, hmi_cmd, serve, services, web_cmd
 from palletizer.args import add_config_options, add_print_config, boxes, speed_factor
 from palletizer.demo import demo_main
 from palletizer.hil import scenario_cmd, trace_cmd
@@ -77,10 +77,11 @@ class _Delegated:
     run: str
     help: str
     description: str
+    adder: str = "add_arguments"  # the module's function that declares the arguments
 
     def add(self, sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         p = sub.add_parser(self.name, help=self.help, description=self.description)
-        self.module.add_arguments(p)
+        getattr(self.module, self.adder)(p)
         if (
             "--config" in p._option_string_actions
             and "--print-config" not in p._option_string_actions
@@ -143,6 +144,24 @@ _FAULT = _Delegated(
     "started with --mqtt and --allow-faults, and print its answer.",
 )
 
+# The cell as one service per device, wired by the field link (palletizer/services.py).
+_SERVICE_HELP = (
+    ("plc", "the PLC service: FX3U + program + FX2N-1PG, Modbus TCP, field link master",
+     "The FX3U with its program and the FX2N-1PG, serving Modbus TCP, clock master of the "
+     "field link (docs/services.md); the drives and the mechanics join it."),
+    ("drive", "one MR-J4-A drive service on the field link",
+     "One MR-J4-A (parameters from the cell file) joining the PLC service's field link."),
+    ("mechanics", "the robot mechanics service on the field link: switches, gripper",
+     "The robot (lead screw, reducers, DOG and limit switches, gripper) joining the PLC "
+     "service's field link."),
+    ("health", "ask a service's health probe; exit 0 when it is up",
+     "Connect to a service's --health-port, print its status line; exit 0 if it says ok."),
+)  # fmt: skip
+_SERVICES = tuple(
+    _Delegated(name, services, f"run_{name}", h, d, f"add_{name}_arguments")
+    for name, h, d in _SERVICE_HELP
+)
+
 
 def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
@@ -179,6 +198,7 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]
     _SCENARIO.add,
     _TRACE.add,
     _WEB.add,
+    *(s.add for s in _SERVICES),
 )
 
 

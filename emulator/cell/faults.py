@@ -15,14 +15,19 @@ from cellspec.errors import StateError
 from emulator.signals import LineSignal
 
 LINE_AXES = ("x", "y", "z", "w")
+AxisLines = tuple[
+    tuple[LineSignal, LineSignal],
+    tuple[LineSignal, LineSignal],
+    tuple[LineSignal, LineSignal],
+    tuple[LineSignal, LineSignal],
+]
 
 
 @dataclass(slots=True)
 class LineFaults:
-    """Pulses still to be lost per axis (x, y, z: the PP line from Y000-Y002; w: the 1PG's
-    FP then RP lines), and how many each axis has lost so far."""
+    """Pulses still to be lost per axis (x, y, z: the PP line from their Y000-Y002 output; w: the
+    1PG's FP then RP lines), and how many each axis has lost so far."""
 
-    channel_axes: tuple[str, str, str]  # the axis each of Y000, Y001, Y002 feeds
     pending_pls: dict[str, int] = field(default_factory=dict)
     lost_pls: dict[str, int] = field(default_factory=lambda: dict.fromkeys(LINE_AXES, 0))
 
@@ -46,12 +51,13 @@ class LineFaults:
             self.pending_pls[axis] = n - k
         return LineSignal(line.pulses - k, line.level)
 
-    def apply(
-        self, l0: LineSignal, l1: LineSignal, l2: LineSignal, fp: LineSignal, rp: LineSignal
-    ) -> tuple[LineSignal, LineSignal, LineSignal, LineSignal, LineSignal]:
-        """One interval's pulse lines (Y000-Y002, the 1PG's FP and RP) less the lost pulses."""
-        a0, a1, a2 = self.channel_axes
-        l0, l1, l2 = self._take(a0, l0), self._take(a1, l1), self._take(a2, l2)
-        fp = self._take("w", fp)
-        rp = self._take("w", rp)
-        return l0, l1, l2, fp, rp
+    def apply(self, lines: AxisLines) -> AxisLines:
+        """One interval's pulse lines per axis (x, y, z: (PP, NP); w: (FP, RP)) less the lost
+        pulses."""
+        (ppx, npx), (ppy, npy), (ppz, npz), (fp, rp) = lines
+        return (
+            (self._take("x", ppx), npx),
+            (self._take("y", ppy), npy),
+            (self._take("z", ppz), npz),
+            (self._take("w", fp), self._take("w", rp)),
+        )
