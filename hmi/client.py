@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from types import TracebackType
 from typing import Self
 
-from cellspec.devices import s32_from_words
+from cellspec.devices import to_s32
 from hmi.errors import (
     ConnectionLostError,
     HmiError,
@@ -51,46 +51,15 @@ __all__ = [
 Pulses4 = tuple[int, int, int, int]
 
 
-_AT = {name: contract.INDEX[name] - contract.POLL_FIRST for name in contract.INDEX}
-_BITS_AT = _AT["status_bits"]
-_ALARM_AT = _AT["alarm_code"]
-_BOXES_AT = _AT["boxes_placed_view"]
-_TARGETS_AT = tuple(_AT[f"target_{a}"] for a in contract.AXES)
-_POSITIONS_AT = tuple(_AT[f"position_{a}"] for a in contract.AXES)
-
-
-def _pulses4(words: Sequence[int], at: tuple[int, ...]) -> Pulses4:
-    return tuple(s32_from_words(words[i], words[i + 1]) for i in at)  # type: ignore[return-value]
-
-
 @dataclass(frozen=True, slots=True)
 class PlcStatus:
-    """One consistent poll of the PLC (all read in one request, so from one scan): the words
-    of the poll block (contract.POLL_FIRST..), decoded on demand."""
+    """One consistent poll of the PLC (all read in one request, so from one scan)."""
 
-    words: tuple[int, ...]
-
-    @property
-    def bits(self) -> int:
-        """M10-M41, bit n = M(10 + n)."""
-        w = self.words
-        return w[_BITS_AT] | w[_BITS_AT + 1] << 16
-
-    @property
-    def alarm_code(self) -> int:
-        return self.words[_ALARM_AT]
-
-    @property
-    def targets_pls(self) -> Pulses4:
-        return _pulses4(self.words, _TARGETS_AT)
-
-    @property
-    def positions_pls(self) -> Pulses4:
-        return _pulses4(self.words, _POSITIONS_AT)
-
-    @property
-    def boxes_placed(self) -> int:
-        return self.words[_BOXES_AT]
+    bits: int  # M10-M41, bit n = M(10 + n)
+    alarm_code: int
+    targets_pls: Pulses4
+    positions_pls: Pulses4
+    boxes_placed: int
 
     def flag(self, name: str) -> bool:
         return bool(self.bits >> (contract.INDEX[name] - contract.STATUS_BITS_FIRST_M) & 1)
@@ -123,6 +92,10 @@ class PlcStatus:
             if self.flag(flag):
                 state += f", {text}"
         return f"state: {state}\nflags: {' '.join(on) or '-'}\nalarms: {alarms}\n{where}: {pos}"
+
+
+def _s32(lo: int, hi: int) -> int:
+    return to_s32(lo | (hi << 16))
 
 
 def _words32(values: Sequence[int]) -> list[int]:
@@ -173,7 +146,21 @@ class PlcClient:
 
     # ---- the contract ----
     async def status(self) -> PlcStatus:
-        return PlcStatus(tuple(await self.read_registers(contract.POLL_FIRST, contract.POLL_COUNT)))
+        words = await self.read_registers(contract.POLL_FIRST, contract.POLL_COUNT)
+
+        def s32(device: str) -> int:
+            i = contract.INDEX[device] - contract.POLL_FIRST
+            return _s32(words[i], words[i + 1])
+
+        boxes_i = contract.INDEX["boxes_placed_view"] - contract.POLL_FIRST
+        alarm_i = contract.INDEX["alarm_code"] - contract.POLL_FIRST
+        return PlcStatus(
+            bits=s32("status_bits") & 0xFFFFFFFF,
+            alarm_code=words[alarm_i],
+            targets_pls=tuple(s32(f"target_{a}") for a in contract.AXES),  # type: ignore[arg-type]
+            positions_pls=tuple(s32(f"position_{a}") for a in contract.AXES),  # type: ignore[arg-type]
+            boxes_placed=words[boxes_i],
+        )
 
     async def command(self, name: str) -> None:
         entry = contract.BY_NAME[name]
