@@ -18,9 +18,9 @@ from protocols.modbus_access import WriteScope
         (("--speed", "1e9"), "--speed", "0.001-100000"),
         (("--speed", "nan"), "--speed", "0.001-100000"),
         (("--speed", "-1"), "--speed", "0.001-100000"),
-        (("--station", "0"), "--station", "1-247"),
-        (("--station", "248"), "--station", "1-247"),
-        (("--station", "-1"), "--station", "1-247"),
+        (("--unit", "0"), "--unit", "1-247"),
+        (("--unit", "248"), "--unit", "1-247"),
+        (("--unit", "-1"), "--unit", "1-247"),
         (("--port", "-1"), "--port", "0-65535"),
         (("--idle-timeout", "-1"), "--idle-timeout", "0 (off) to 86400 s"),
         (("--idle-timeout", "inf"), "--idle-timeout", "0 (off) to 86400 s"),
@@ -64,10 +64,12 @@ def test_a_file_just_over_the_limit_is_refused_and_one_at_it_is_read(
     assert main(["emulator", "--config", str(big), "--port", "0"]) == 2
     assert "larger than" in capsys.readouterr().err
     at_limit = tmp_path / "at_limit.toml"
-    at_limit.write_bytes(b"#" * (1024 * 1024 - 1) + b"\n")  # read whole: then TOML rules apply
+    # read whole, then the cell file's rules apply (one bad key, so the emulator does not start)
+    rule = b"[pallet]\nrows = 0\n"
+    at_limit.write_bytes(rule + b"#" * (1024 * 1024 - len(rule) - 1) + b"\n")
     assert main(["emulator", "--config", str(at_limit), "--port", "0"]) == 2
     err = capsys.readouterr().err
-    assert "larger than" not in err and f"{at_limit}:" in err
+    assert "larger than" not in err and f"{at_limit}:pallet.rows" in err
 
 
 def test_not_utf8_program_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
