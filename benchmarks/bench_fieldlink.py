@@ -5,7 +5,7 @@
     python benchmarks/bench_fieldlink.py --paced-minutes 5  # the 5-minute paced run
     python benchmarks/bench_fieldlink.py --no-paced / --no-lockstep
 
-Lockstep: the same job (home, then N boxes through the register contract, hmi.lockstep) on
+Lockstep: the same job (home, then N boxes with the HMI's job runner over hmi.links.LockstepLink) on
 the in-process Cell, then with the PLC half here and the field as real `palletizer` service
 processes on loopback TCP: five (four drives, the mechanics: two round trips per interval) and
 one (`mechanics --drives x,y,z,w`: one round trip); each must end in the in-process cell's

@@ -15,6 +15,7 @@ Neither link imports the emulator: `LockstepLink` takes any object shaped like a
 from __future__ import annotations
 
 import asyncio
+import inspect
 import logging
 import math
 import time
@@ -140,7 +141,10 @@ class SteppedCell(Protocol):
     def now_ns(self) -> int: ...
     @property
     def scan_period_ns(self) -> int: ...
-    def step(self, scans: int = 1) -> object: ...
+    def step(self, scans: int = 1) -> object:
+        """Run whole scans. May return an awaitable (a cell whose field runs in other
+        processes steps asynchronously); the link awaits it."""
+        ...
 
 
 class LockstepLink:
@@ -167,7 +171,7 @@ class LockstepLink:
     async def read_registers(self, first: int, count: int) -> list[int]:
         if self._written:
             self._written = False
-            self.cell.step(1)
+            await self._step(1)
         mem = self.cell.memory
         if first >= 0 and first + count <= len(mem.d):
             return list(mem.d[first : first + count])
@@ -186,8 +190,13 @@ class LockstepLink:
 
     async def sleep(self, seconds: float) -> None:
         cell = self.cell
-        cell.step(max(1, math.ceil(seconds * 1e9 / cell.scan_period_ns)))
+        await self._step(max(1, math.ceil(seconds * 1e9 / cell.scan_period_ns)))
         self._written = False
+
+    async def _step(self, scans: int) -> None:
+        result = self.cell.step(scans)
+        if inspect.isawaitable(result):
+            await result
 
     def now_s(self) -> float:
         return self.cell.now_ns / 1e9

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 
-from tests.e2e.conftest import hmi, running_emulator
+from tests.helpers.e2e import hmi, running_emulator
 
 
 def test_hmi_run_home_json_prints_one_summary_line() -> None:

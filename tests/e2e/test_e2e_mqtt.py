@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterator
 
 import pytest
 
-from tests.e2e.conftest import BANNER, STOP_TIMEOUT_S, Emulator, hmi, palletizer, read_line, run
+from tests.helpers.e2e import BANNER, STOP_TIMEOUT_S, Emulator, hmi, palletizer, read_line, run
 from tests.helpers.mosquitto import Broker, Message, broker, subscriber
 
 CELL = "e2e"

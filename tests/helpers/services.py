@@ -3,6 +3,7 @@ link tests and benchmarks: started against a master's address, stopped (or kille
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import hashlib
 import json
@@ -12,11 +13,12 @@ import sys
 from collections.abc import Iterator
 from typing import Any
 
-from hmi.lockstep import LockstepDriver
-
 from cellspec.description import CellDescription
-from hmi.linkage import link
+from hmi.client import PlcClient
+from hmi.job import run_job
+from hmi.links import LockstepLink
 from hmi.plan import plan_job
+from protocols.fieldlink_runtime import LinkedCell
 
 SEPARATE = (
     ("drive", "--axis", "x"),
@@ -64,26 +66,41 @@ def field_services(
             stop(p)
 
 
+class _Awaited:
+    """A LinkedCell seen through its async step (the link awaits it on the cell's loop)."""
+
+    def __init__(self, cell: LinkedCell) -> None:
+        self._cell = cell
+
+    @property
+    def memory(self) -> Any:
+        return self._cell.memory
+
+    @property
+    def now_ns(self) -> int:
+        return self._cell.now_ns
+
+    @property
+    def scan_period_ns(self) -> int:
+        return self._cell.scan_period_ns
+
+    def step(self, scans: int = 1) -> Any:
+        return self._cell.linked.step(scans)
+
+
 def play_job(cell: Any, desc: CellDescription, boxes: int) -> str:
-    """Home, then palletize `boxes` through the register contract in lockstep (as
+    """Home, then palletize `boxes` with the HMI's own job runner over the lockstep link (as
     benchmarks/fingerprint.py does); the SHA-256 of the complete snapshot afterwards."""
-    drv = LockstepDriver(cell)
-    drv.home()
     job = plan_job(desc, boxes=boxes)
-    f_max, f_min = desc.motion.f_max_hz, desc.motion.f_min_hz
 
-    def go(target: tuple[int, int, int, int]) -> None:
-        lm = link(drv.positions(), target, f_max_hz=f_max, f_min_hz=f_min)
-        freqs = tuple(lm.freq_hz(a) for a in "xyzw")
-        drv.move(target, freqs, expected_s=lm.duration_s)  # type: ignore[arg-type]
+    async def main(stepped: Any) -> None:
+        async with PlcClient(LockstepLink(stepped), settle_fraction=0.9) as plc:
+            await plc.home()
+            await run_job(plc, job)
 
-    go(job.boxes[0].point("P").joints.as_tuple())
-    for box in job.boxes:
-        for seg in box.segments:
-            go(seg.move.target_pls)
-            if seg.action == "grip":
-                drv.grip()
-            elif seg.action == "release":
-                drv.release()
+    if isinstance(cell, LinkedCell):  # steps on its own loop: run the job there, awaiting it
+        cell.loop.run_until_complete(main(_Awaited(cell)))
+    else:
+        asyncio.run(main(cell))
     blob = json.dumps(cell.snapshot(), sort_keys=True).encode()
     return hashlib.sha256(blob).hexdigest()

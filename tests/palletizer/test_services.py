@@ -25,7 +25,7 @@ import pytest
 from pyModbusTCP.client import ModbusClient
 
 from protocols.contract import INDEX
-from tests.e2e.conftest import read_line
+from tests.helpers.e2e import read_line
 from tests.helpers.services import SEPARATE, field_services, start_service, stop
 
 BANNER = re.compile(r"Modbus TCP on (?P<host>[\d.]+):(?P<port>\d+), field link on (?P<link>\S+),")
