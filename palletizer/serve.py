@@ -51,13 +51,8 @@ def _networks(text: str) -> tuple[ipaddress.IPv4Network | ipaddress.IPv6Network,
         raise argparse.ArgumentTypeError(f"--allow-from: {exc}") from None
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--config",
-        type=Path,
-        default=None,
-        help="cell description TOML (default: the packaged one; at most 1 MiB)",
-    )
+def add_modbus_face_arguments(p: argparse.ArgumentParser) -> None:
+    """The PLC program and the Modbus TCP face: `palletizer emulator` and `palletizer plc`."""
     p.add_argument(
         "--program",
         type=Path,
@@ -81,6 +76,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help=f"Modbus unit id (station number) 1-247 to answer besides 0 and 255, "
         f"as `palletizer hmi --unit` (default {DEFAULT_STATION})",
     )
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="cell description TOML (default: the packaged one; at most 1 MiB)",
+    )
+    add_modbus_face_arguments(p)
     p.add_argument(
         "--speed",
         type=speed_factor,

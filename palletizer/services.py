@@ -21,12 +21,13 @@ import sys
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 
-from cellspec.loader import load_cell
+from cellspec.loader import load_cell, read_text_file
 from palletizer.args import positive_seconds, speed_factor, whole_number
+from palletizer.serve import add_modbus_face_arguments
 from protocols.fieldlink import AXES, DEVICES, MECHANICS
 from protocols.fieldlink_runtime import LinkedPlc
 from protocols.fieldlink_station import FieldStation
-from protocols.modbus_server import DEFAULT_HOST, DEFAULT_PORT, DEFAULT_STATION, ModbusServer
+from protocols.modbus_server import ModbusServer
 from protocols.pacing import precise_event_loop
 
 DEFAULT_LINK = "127.0.0.1:5021"
@@ -84,26 +85,7 @@ def _common(p: argparse.ArgumentParser, *, connects: bool) -> None:
 
 def add_plc_arguments(p: argparse.ArgumentParser) -> None:
     _common(p, connects=False)
-    p.add_argument(
-        "--program",
-        type=Path,
-        default=None,
-        metavar="FILE.il",
-        help="PLC program to load instead of the shipped palletizer.il",
-    )
-    p.add_argument("--host", default=DEFAULT_HOST, help=f"Modbus listen address ({DEFAULT_HOST})")
-    p.add_argument(
-        "--port",
-        type=whole_number("--port", low=0, high=65535),
-        default=DEFAULT_PORT,
-        help=f"Modbus TCP port (default {DEFAULT_PORT})",
-    )
-    p.add_argument(
-        "--station",
-        type=whole_number("--station", low=1, high=247),
-        default=DEFAULT_STATION,
-        help="Modbus station number 1-247",
-    )
+    add_modbus_face_arguments(p)
     p.add_argument(
         "--speed",
         type=speed_factor,
@@ -338,14 +320,9 @@ def run_health(args: argparse.Namespace) -> int:
 
 
 def _program(program: Path | None) -> tuple[str | None, str]:
-    from cellspec.errors import ConfigError
-
     if program is None:
         return None, "palletizer.il"
-    try:
-        return program.read_text(encoding="utf-8"), str(program)
-    except OSError as exc:
-        raise ConfigError(f"cannot read the program: {exc.strerror}", file=str(program)) from exc
+    return read_text_file(program, what="program"), str(program)  # bounded, as the emulator's
 
 
 def _split(address: str) -> tuple[str, int, str | None]:
