@@ -1,26 +1,26 @@
-"""A pallet job on `palletizer_plc_kinematics.il`: the HMI sends only the taught points, the
-pallet pattern and, per move, the box number and the point; the PLC computes the pulses and
-the linked frequencies (protocols/contract_plc_kinematics.py).
+"""A pallet job on `palletizer_plc_kinematics.il`, the paper's architecture: the HMI sends only
+the taught points, the pallet pattern and the box number; the PLC computes the pulses and the
+linked frequencies and runs each box's point-set path itself, gripper included
+(protocols/contract_plc_kinematics.py: cmd_place_box and the cycle registers D632-D635).
 
-The HMI still sequences the ten segments of each box and the gripper (as `hmi.job.run_job`),
-and checks after each move that the drives stopped at the targets the PLC computed.
+`move_to_point` is the single-step form (one point of one box, cmd_move_point), used for the
+approach to P before the first box.
 """
 
 from __future__ import annotations
 
 import struct
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from cellspec.description import CellDescription
 from hmi.client import PlcClient, PlcStatus
-from hmi.errors import HmiError
-from hmi.path import SEGMENTS
+from hmi.errors import HmiError, HmiTimeoutError, PlcAlarmError, PlcRefusedError
 from protocols import contract_plc_kinematics as kc
-from protocols.contract import STATUS_BITS_FIRST_M
+from protocols.contract import STATUS_BITS_FIRST_M, STOPS_MOTION_MASK
 
 MOVE_TIMEOUT_S = 60.0
-GRIP_TIMEOUT_S = 10.0
+CYCLE_TIMEOUT_S = 600.0  # ten moves and the gripper; the 27-box cycles take 5-10 s each
 _M18_BIT = kc.CMD_MOVE_POINT.ref.index - STATUS_BITS_FIRST_M
 
 
@@ -63,11 +63,54 @@ async def move_to_point(plc: PlcClient, box: int, point: str) -> PlcStatus:
     return st
 
 
+async def _cycle_words(plc: PlcClient) -> list[int]:
+    return await plc.read_registers(kc.INDEX["cycle_segment"], len(kc.CYCLE))
+
+
+async def start_cycle(plc: PlcClient, box: int) -> int:
+    """Write the box number and cmd_place_box; returns the cycle count before the start, for
+    `wait_cycle`."""
+    started = (await _cycle_words(plc))[3]
+    await plc.write_registers(kc.INDEX["box_number"], [box])
+    await plc.write_bit(kc.CMD_PLACE_BOX.device, True)
+    return started
+
+
+async def wait_cycle(
+    plc: PlcClient, box: int, started: int, *, timeout_s: float = CYCLE_TIMEOUT_S
+) -> PlcStatus:
+    """Wait until the cycle `start_cycle` started has ended. Raises `PlcAlarmError` on a fault,
+    `PlcRefusedError` when a move of the cycle was refused, `HmiError` naming the segment when
+    the cycle stopped otherwise, `HmiTimeoutError`."""
+    link = plc.link
+    deadline = link.now_s() + timeout_s
+    while True:
+        segment, result, _box, count = await _cycle_words(plc)
+        if count != started and result != kc.CYCLE_RUNNING:
+            st = await plc.status()
+            if result == kc.CYCLE_DONE:
+                return st
+            where = f"box {box}, segment {segment}"
+            if st.alarm_code & STOPS_MOTION_MASK:
+                raise PlcAlarmError(st.alarm_code, where)
+            if result == kc.CYCLE_STOPPED and st.alarm_code:
+                raise PlcRefusedError(st.alarm_code, where)
+            raise HmiError(f"box {box} stopped in segment {segment}: {kc.CYCLE_RESULTS[result]}")
+        if link.now_s() > deadline:
+            raise HmiTimeoutError(f"box {box} did not finish within {timeout_s:.1f} s")
+        await link.sleep(plc.poll_interval_s)
+
+
+async def place_box(plc: PlcClient, box: int, *, timeout_s: float = CYCLE_TIMEOUT_S) -> PlcStatus:
+    """One PLC cycle: box `box`'s ten segments, gripper included."""
+    started = await start_cycle(plc, box)
+    return await wait_cycle(plc, box, started, timeout_s=timeout_s)
+
+
 @dataclass(slots=True)
 class PlcKinematicsResult:
     boxes_placed_plc: int = 0
-    moves: int = 0
-    arrivals: list[tuple[int, str, tuple[int, int, int, int]]] = field(default_factory=list)
+    cycles: int = 0
 
 
 async def run_plc_kinematics_job(
@@ -75,25 +118,19 @@ async def run_plc_kinematics_job(
     cell: CellDescription,
     boxes: int | None = None,
     *,
-    on_move: Callable[[int, int, PlcStatus], None] | None = None,
+    on_box: Callable[[int, PlcStatus], None] | None = None,
 ) -> PlcKinematicsResult:
-    """Home must be done. Approach P, then every box's ten segments with grip and release.
-    `on_move(box, segment, status)` after each segment's move (segment 1..10)."""
+    """Home must be done. Approach P, then one PLC cycle per box. `on_box(box, status)` after
+    each box's cycle."""
     count = cell.pallet.count if boxes is None else boxes
     result = PlcKinematicsResult()
     await send_setup(plc, cell)
     await plc.clear_box_count()
     await move_to_point(plc, 1, "P")
     for box in range(1, count + 1):
-        for segment, (_start, end, action) in enumerate(SEGMENTS, start=1):
-            st = await move_to_point(plc, box, end)
-            if on_move is not None:
-                on_move(box, segment, st)
-            result.moves += 1
-            result.arrivals.append((box, end, st.positions_pls))
-            if action == "grip":
-                await plc.grip(timeout_s=GRIP_TIMEOUT_S)
-            elif action == "release":
-                await plc.release(timeout_s=GRIP_TIMEOUT_S)
+        st = await place_box(plc, box)
+        result.cycles += 1
+        if on_box is not None:
+            on_box(box, st)
     result.boxes_placed_plc = (await plc.status()).boxes_placed
     return result

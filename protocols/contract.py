@@ -189,5 +189,6 @@ INDEX = {e.name: e.ref.index for e in ENTRIES}
 
 
 def describe_alarm(code: int) -> list[str]:
-    """The meanings of the bits set in an alarm_code value."""
-    return [text for bit, text in ALARM_BITS.items() if code & (1 << bit)]
+    """The meanings of the bits set in an alarm_code value ("bit n" for a bit this contract does
+    not name: a program with more alarms, e.g. palletizer_plc_kinematics.il's bit 15)."""
+    return [ALARM_BITS.get(bit, f"bit {bit}") for bit in range(16) if code & (1 << bit)]

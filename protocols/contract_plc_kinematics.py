@@ -23,10 +23,10 @@ CMD_MOVE_POINT = Entry(
     "compute the pulses of point point_index of box box_number and their linked frequencies "
     "from the current values, then move there (as cmd_move)",
 )
-ALARM_OPERATION_ERROR_BIT = 10  # M40 -> alarm_code bit 10
+ALARM_OPERATION_ERROR_BIT = 15  # M45 -> alarm_code bit 15 (a refusal: it stops nothing)
 ALARM_OPERATION_ERROR = Entry(
     "alarm_operation_error",
-    "M40",
+    "M45",
     Direction.PLC_TO_HMI,
     "point refused: an operation error M8067 (e.g. unreachable) or a box outside the pattern",
 )
@@ -48,10 +48,47 @@ PATTERN = (
     Entry("pallet_ly", "D626", _W, "y pitch (float)", "mm", 2),
     Entry("pallet_lz", "D628", _W, "z pitch (float)", "mm", 2),
 )
-BOX_NUMBER = Entry("box_number", "D630", _W, "box n of eq. 1 (1-based)", "box")
+BOX_NUMBER = Entry(
+    "box_number", "D630", _W, "box n of eq. 1 (1-based); during a cycle, the cycle's box", "box"
+)
 POINT_INDEX = Entry("point_index", "D631", _W, "0..5 = P, P1, P2, Q2, Q1, Q", "")
 
-ENTRIES = (CMD_MOVE_POINT, ALARM_OPERATION_ERROR, *TAUGHT, *PATTERN, BOX_NUMBER, POINT_INDEX)
+
+_R = Direction.PLC_TO_HMI
+CMD_PLACE_BOX = Entry(
+    "cmd_place_box",
+    "M610",
+    _W,
+    "run box box_number's whole point-set path: the ten segments of hmi.path.SEGMENTS as "
+    "cmd_move_point moves, closing the gripper at P2 and opening it at Q (the box is counted)",
+)
+CYCLE_RESULTS = {
+    0: "no cycle since power-on",
+    1: "running",
+    2: "done: the box is placed",
+    3: "stopped: a stop command, a fault or a refused move (alarm_code says which)",
+    4: "stopped: the gripper sensor did not answer within 5 s",
+}
+CYCLE = (
+    Entry("cycle_segment", "D632", _R, "segment of the running (or last) cycle, 1-10", ""),
+    Entry("cycle_result", "D633", _R, "see CYCLE_RESULTS", ""),
+    Entry("cycle_box", "D634", _R, "box_number as it was when the cycle started", "box"),
+    Entry(
+        "cycles_started", "D635", _R, "counts cycle starts (16-bit, wraps): wait for a change", ""
+    ),
+)
+CYCLE_RUNNING, CYCLE_DONE, CYCLE_STOPPED = 1, 2, 3
+
+ENTRIES = (
+    CMD_MOVE_POINT,
+    ALARM_OPERATION_ERROR,
+    *TAUGHT,
+    *PATTERN,
+    BOX_NUMBER,
+    POINT_INDEX,
+    CMD_PLACE_BOX,
+    *CYCLE,
+)
 FLOAT_ENTRIES = frozenset({"pallet_lx", "pallet_ly", "pallet_lz"})
 BY_NAME = {e.name: e for e in ENTRIES}
 INDEX = {e.name: e.ref.index for e in ENTRIES}

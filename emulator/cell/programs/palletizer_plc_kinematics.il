@@ -1,4 +1,6 @@
 ; palletizer_plc_kinematics.il: palletizer.il plus the paper's PLC-side kinematics.
+; GENERATED from palletizer.il and plc_kinematics_part.il by `python -m emulator.cell.program_compose`;
+; edit those two files, not this one.
 ;
 ; The paper's architecture (sections 1.2, 2, 3.2): the HMI writes the taught points, the pallet
 ; pattern and the box number (protocols/contract_plc_kinematics.py: D600-D631, command M18);
@@ -6,8 +8,9 @@
 ; in FX3U single-precision float (DEADD ... DATAN), writes them where palletizer.il's linked move
 ; reads them (D100-D106, D200-D206) and starts that move. Everything else is palletizer.il.
 ;
+; palletizer.il: the palletizing cell's PLC program, FX3U instruction list.
 ;
-; Implements the register contract of docs/register-map.md (declared in emulator/contract.py).
+; Implements the register contract of docs/register-map.md (declared in protocols/contract.py).
 ; Axis wiring, as the paper's Fig. 6 (docs/cell.md): x -> Y000 pulses / Y010 sign,
 ; z -> Y001 / Y011, y -> Y002 / Y012, w -> FX2N-1PG unit 0 (FP pulses, RP direction).
 ; The paper's own instruction forms: DPLSY D0 D10 Y000 (run to the x rear limit first),
@@ -23,8 +26,11 @@
 ;          X027 w DOG (also wired to the 1PG's DOG input; a half-travel cam: ON on the - side)
 ; Outputs: Y000-Y002 pulses  Y010-Y012 signs  Y013 servo on (SON)  Y014 drive reset (RES)
 ;          Y004-Y006 clear signals (CR) of x, z, y   Y015 gripper solenoid  Y016 alarm lamp
-; Internal: M17 move accepted, M19 blocking alarm, M300-M305 homing phases, M310-M313 axes homed, M320-M323 axes arrived,
-;          M30-M45 alarm bits (-> D30), M60-M75 1PG command bits (-> BFM#25), M400-M415 1PG status
+; Internal: M17 move accepted, M19 blocking alarm, M50 reset running, M52 an alarm that stops
+;          motion, M53 stop this scan, M54-M56 move checks, M300-M305 homing phases, M306-M307 w
+;          zero return sent / taken, M310-M313 axes homed, M320-M323 axes arrived, M324 w start
+;          sent, M30-M45 alarm bits (-> D30), M60-M75 1PG command bits (-> BFM#25), M400-M415
+;          1PG status (FROM at the top of the scan: it answers the TO of the scan before)
 
 ; ---------- first scan: speeds of the three built-in outputs and the 1PG ----------
 LD M8002
@@ -82,6 +88,22 @@ OUT M25                 ; gripper closed
 LD M8000
 FROM K0 K28 K4M400 K1   ; 1PG status: M400 READY, M402 zero return done, M404 error, M405 done
 
+; ---------- reset (before the alarms: a cause still present sets its bit again in the same
+; scan, so D30 never reads 0 while it is) ----------
+LD M14
+SET M50                 ; reset in progress
+RST M14
+LD M50
+OUT Y014                ; RES to the drives
+OUT M60                 ; 1PG error reset (BFM#25 b0)
+OUT T0 K2               ; 200 ms
+LD T0
+RST M50
+ZRST M30 M45            ; a cause still present sets its bit again just below
+LD T0
+AND X014
+RST M27
+
 ; ---------- alarms ----------
 LDI X021
 SET M30                 ; x drive alarm
@@ -118,7 +140,15 @@ OR M33
 OR M27
 OUT M19                 ; blocking alarm: a drive alarm or the emergency stop
 LD M19
-RST M20                 ; the servos dropped their droop: the reference is lost, home again
+OR M34
+OR M37
+OR M38
+OUT M52                 ; an alarm that stops motion (contract.STOPS_MOTION); the refusal
+                        ; bits 5, 9, 10 and 11 are information and stop nothing
+LD M19
+OR M34
+RST M20                 ; the servos dropped their droop (a drive alarm, the emergency stop, a
+                        ; stroke end): the reference is lost, home again
 LD M27
 OUT M8349               ; emergency stop: immediate pulse stop on Y000-Y002
 OUT M8359
@@ -128,27 +158,13 @@ ANI M27
 OUT Y013                ; servo on unless emergency stop
 
 ; ---------- stop and alarm end any motion (decelerating: the drive contacts drop) ----------
-LD M26
+LD M52
 OR M16
+OUT M53                 ; stop this scan (the 1PG gets STOP below)
 RST M21
 RST M22
 ZRST M300 M313
 RST M16
-
-; ---------- reset ----------
-LD M14
-SET M50                 ; reset in progress
-RST M14
-LD M50
-OUT Y014                ; RES to the drives
-OUT M60                 ; 1PG error reset (BFM#25 b0)
-OUT T0 K2               ; 200 ms
-LD T0
-RST M50
-ZRST M30 M45            ; a cause still present sets its bit again on the next scan
-LD T0
-AND X014
-RST M27
 
 ; ---------- homing ----------
 LD M10
@@ -163,10 +179,13 @@ ANI M17
 ANI M19                 ; a limit switch or a refused move does not block homing
 SET M21
 RST M20
+RST M23                 ; the last move's target no longer holds
 RST M34                 ; homing clears the non-blocking alarm bits
 RST M35
 RST M37
 RST M39
+RST M40
+RST M41
 DMOV K100000 D8343      ; full maximum speed again for the zero returns
 DMOV K100000 D8353
 DMOV K100000 D8363
@@ -217,10 +236,14 @@ RST M303
 LD M8329
 SET M37
 
+LD M306                 ; the zero return went out in an earlier scan and the 1PG took it:
+ANI M402                ; its "zero return done" bit (stale from the last homing) is OFF
+SET M307
 LD M304
+AND M307
 AND M400
 AND M402
-SET M313                ; w homed
+SET M313                ; w homed: this homing's own zero return is done
 RST M304
 LD M304
 AND X027
@@ -230,7 +253,10 @@ LD M304
 ANI X027
 AND M400
 ANI M61
-OUT M66                 ; 1PG BFM#25 b6: zero return (its rising edge starts it)
+ANI M306
+OUT M66                 ; 1PG BFM#25 b6: zero return (its rising edge starts it), once
+LD M66
+SET M306                ; zero return sent
 
 LD M21
 AND M310
@@ -239,21 +265,140 @@ AND M312
 AND M313
 RST M21
 SET M20
-ZRST M310 M313
+ZRST M306 M313
+
+; ---------- box cycle: the PLC runs box D630's point-set path (hmi.path.SEGMENTS) ----------
+; cmd_place_box M610 starts it: ten segments P->P1->P2 (grip) ->P1->P->Q2->Q1->Q (release)
+; ->Q1->Q2->P, each a cmd_move_point of the block below. D632 segment (1-10), D633 result
+; (1 running, 2 done, 3 stopped: a stop, a fault or a refused move, D30 says which; 4 the
+; gripper did not answer within 5 s), D634 the cycle's box (D630 as it was at the start),
+; D635 cycles started (a client waits for it to change). Internal: M611 running, M612 start
+; the segment, M613 its move sent, M614/M615 waiting for grip/release, M616 its move done,
+; M617 next segment, M618 its move accepted, M619 abort.
+LD M610
+AND M611
+SET M39                 ; refused: a cycle is running (bit 9)
+LD M610
+ANI M611
+MOV D630 D634           ; the cycle's box: a later write to D630 does not change it
+INC D635
+MOV K1 D633             ; running
+MOV K1 D632             ; segment 1
+SET M611
+SET M612
+LD M610
+RST M610
+LD M612
+MOV D634 D630           ; the cycle's box for cmd_move_point's subroutine
+MOV K0 D631             ; segments 4 and 10 end at P
+LD M612
+LD= D632 K1
+OR= D632 K3
+ANB
+MOV K1 D631             ; 1 and 3: P1
+LD M612
+AND= D632 K2
+MOV K2 D631             ; 2: P2
+LD M612
+LD= D632 K5
+OR= D632 K9
+ANB
+MOV K3 D631             ; 5 and 9: Q2
+LD M612
+LD= D632 K6
+OR= D632 K8
+ANB
+MOV K4 D631             ; 6 and 8: Q1
+LD M612
+AND= D632 K7
+MOV K5 D631             ; 7: Q
+LD M612
+SET M18                 ; the segment's move (the block below computes it this scan)
+SET M613
+RST M618
+RST M612
+LD M613
+LD M17
+OR M22
+ANB
+SET M618                ; accepted (M17 this scan, M22 from the next)
+LD M613
+AND M618
+ANI M17
+ANI M22
+AND M23
+SET M616                ; the move is done: every drive in position
+RST M613
+LD M616
+AND= D632 K2
+SET M12                 ; grip at P2
+SET M614
+LD M616
+AND= D632 K7
+SET M13                 ; release at Q (the gripper block counts the box in D500)
+SET M615
+LD M616
+ANI M614
+ANI M615
+SET M617
+LD M616
+RST M616
+LD M614
+AND M25
+RST M614
+SET M617                ; gripped (sensor)
+LD M615
+ANI M25
+ANI M13
+RST M615
+SET M617                ; released (sensor)
+LD M614
+OR M615
+OUT T20 K50             ; 5 s for the gripper (100 ms timer)
+LD M617
+INC D632
+SET M612
+RST M617
+LD M612
+AND> D632 K10
+MOV K2 D633             ; all ten segments done
+RST M611
+RST M612
+LD M611
+AND M53
+SET M619                ; a stop command or an alarm that stops motion
+LD M611
+AND M613
+ANI M618
+ANI M18
+ANI M11
+ANI M17
+ANI M22
+SET M619                ; the segment's move was taken but not accepted: refused
+LD M619
+MOV K3 D633
+LD M611
+AND T20
+MOV K4 D633             ; the gripper did not answer
+SET M619
+LD M619
+RST M611
+ZRST M612 M619
 
 ; ---------- PLC-side kinematics (palletizer_plc_kinematics.il): point -> targets + frequencies ----------
 LD M18
 ANI M17
 ANI M22
+RST M45                 ; a new point clears the last one's refusal
 CALL P20                ; D630 box, D631 point -> D100-D106 targets, D200-D206 frequencies
 LD M8067
-SET M40                 ; operation error (e.g. a point outside DASIN's domain): alarm bit 10
+SET M45                 ; operation error (e.g. a point outside DASIN's domain): alarm bit 15
 RST M8067
 RST M8004
 LD M18
 ANI M17
 ANI M22
-ANI M40
+ANI M45
 SET M11                 ; then the linked move of the register contract, as if the HMI had
 LD M18                  ; written the targets and frequencies itself
 RST M18
@@ -287,11 +432,97 @@ LD M11
 AND M20
 ANI M21
 ANI M22
-ANI M26
+ANI M17
+OUT M56                 ; a move the cell could run now: check its values
+LD M56                  ; the checks, one chain each: in other scans each stops at M56
+RST M54
+RST M55
+LD M56
+ANDD= D200 K0
+ANDD<> D100 D110
+SET M54                 ; frequency 0 (the axis stays) but not at its target
+LD M56
+ANDD= D202 K0
+ANDD<> D102 D112
+SET M54
+LD M56
+ANDD= D204 K0
+ANDD<> D104 D114
+SET M54
+LD M56
+ANDD= D206 K0
+ANDD<> D106 D116
+SET M54
+LD M56
+ANDD> D100 K999999
+SET M55                 ; targets +-999,999 pulses, frequencies 10-100,000 Hz or 0:
+LD M56
+ANDD< D100 K-999999
+SET M55                 ; the DDRVA and 1PG ranges, so a move is never half started
+LD M56
+ANDD> D102 K999999
+SET M55
+LD M56
+ANDD< D102 K-999999
+SET M55
+LD M56
+ANDD> D104 K999999
+SET M55
+LD M56
+ANDD< D104 K-999999
+SET M55
+LD M56
+ANDD> D106 K999999
+SET M55
+LD M56
+ANDD< D106 K-999999
+SET M55
+LD M56
+ANDD> D200 K100000
+SET M55
+LD M56
+ANDD< D200 K10
+ANDD<> D200 K0
+SET M55
+LD M56
+ANDD> D202 K100000
+SET M55
+LD M56
+ANDD< D202 K10
+ANDD<> D202 K0
+SET M55
+LD M56
+ANDD> D204 K100000
+SET M55
+LD M56
+ANDD< D204 K10
+ANDD<> D204 K0
+SET M55
+LD M56
+ANDD> D206 K100000
+SET M55
+LD M56
+ANDD< D206 K10
+ANDD<> D206 K0
+SET M55
+LD M56                  ; (M54/M55 are only fresh in a scan with M56)
+AND M54
+SET M40                 ; move refused: an axis with frequency 0 is not at its target (bit 10)
+LD M56
+AND M55
+SET M41                 ; move refused: a value out of range (bit 11)
+LD M56
+ANI M52
+ANI M54
+ANI M55
 SET M17                 ; accepted: start on the next scan, so each DDRVA sees a new edge
-RST M23
-ZRST M320 M323
+RST M35                 ; an accepted move clears the refusal bits
+RST M39
+RST M40
+RST M41
+ZRST M320 M324
 LD M11
+RST M23                 ; taken, accepted or not: st_move_done now speaks of this command
 RST M11
 
 LD M22
@@ -344,9 +575,12 @@ ANI M61
 OUT M69                 ; 1PG BFM#25 b9: single-speed positioning start (absolute, b8 = 0)
 LD M22
 ANDD<> D206 K0
-AND M400
-AND M405
+AND M324                ; the start went out in an earlier scan, so this status answers it
+AND M400                ; (BFM#28 b5 "positioning done" is stale from the last move until
+AND M405                ; the 1PG takes the start)
 SET M323                ; w arrived
+LD M69
+SET M324                ; w start sent
 LD M22
 ANDD= D206 K0
 SET M323
@@ -359,6 +593,7 @@ AND M323
 AND M24
 RST M22
 SET M23                 ; move done: every output finished and every drive in position
+RST M324
 
 ; ---------- gripper ----------
 LD M12
@@ -392,9 +627,9 @@ LD M22
 AND M101
 ORB
 OUT Y012                ; y sign
-LD M26
+LD M53
 OR M27
-OUT M61                 ; 1PG BFM#25 b1: STOP
+OUT M61                 ; 1PG BFM#25 b1: STOP, on a stop command or an alarm that stops motion
 LD M8000
 MOV K4M60 D60
 TO K0 K25 D60 K1        ; 1PG operation command
@@ -431,7 +666,7 @@ DIV D707 D620 D708      ; D708 = column
 MUL D702 D622 D816      ; boxes on the pallet (rows x columns x layers)
 LD< D630 K1
 OR> D630 D816
-SET M40                 ; a box number outside the pattern: alarm bit 10, no move
+SET M45                 ; a box number outside the pattern: alarm bit 15, no move
 LD M8000
 FLT D705 D710           ; row
 FLT D708 D712           ; column

@@ -12,8 +12,10 @@ from importlib import resources
 import pytest
 
 from emulator.cell import Cell
-from hmi.client import PlcClient, PlcStatus
+from emulator.plc.devices import DeviceMemory
+from hmi.client import PlcClient
 from hmi.links import LockstepLink
+from hmi.path import SEGMENTS
 from hmi.plan import plan_job
 from hmi.plc_kinematics_job import run_plc_kinematics_job
 from protocols import contract
@@ -72,7 +74,7 @@ def test_all_27_boxes_pulse_targets_equal_the_hmi_plan() -> None:
             worst = max(worst, *(abs(g - w) for g, w in zip(got, want, strict=True)))
     # measured: single precision never moves a pulse for the default cell (162 points x 4)
     assert worst == 0
-    assert mem.m[8067] == 0 and mem.m[40] == 0  # no operation error on the way
+    assert mem.m[8067] == 0 and mem.m[45] == 0  # no operation error on the way
 
 
 def test_an_unreachable_point_is_an_operation_error_and_no_move() -> None:
@@ -85,7 +87,7 @@ def test_an_unreachable_point_is_an_operation_error_and_no_move() -> None:
     mem.d[kc.INDEX["box_number"]], mem.d[kc.INDEX["point_index"]] = 27, 5
     mem.m[kc.INDEX["cmd_move_point"]] = 1
     cell.step(2)
-    assert mem.m[40] == 1 and mem.d[30] & (1 << kc.ALARM_OPERATION_ERROR_BIT)
+    assert mem.m[45] == 1 and mem.d[30] & (1 << kc.ALARM_OPERATION_ERROR_BIT)
     assert mem.d[8067] == 6706 and mem.m[17] == 0 and mem.m[22] == 0
 
 
@@ -97,33 +99,77 @@ def test_a_box_number_outside_the_pattern_is_refused(box: int) -> None:
     mem.d[kc.INDEX["box_number"]], mem.d[kc.INDEX["point_index"]] = box, 5
     mem.m[kc.INDEX["cmd_move_point"]] = 1
     cell.step(2)
-    assert mem.m[40] == 1 and mem.m[17] == 0 and mem.m[22] == 0
+    assert mem.m[45] == 1 and mem.m[17] == 0 and mem.m[22] == 0
+
+
+class SegmentRecorder:
+    """The cell as LockstepLink steps it, recording from the PLC's own devices each move the
+    program starts (its frequencies, when the move is accepted: M17 rises) and where the axes
+    stand when it is done (st_move_done rises), with the point index it was going to."""
+
+    def __init__(self, cell: Cell) -> None:
+        self.cell = cell
+        self.freqs: list[tuple[int, ...]] = []
+        self.arrivals: list[tuple[int, tuple[int, ...]]] = []
+        self._m17 = self._m23 = 0
+
+    @property
+    def memory(self) -> DeviceMemory:
+        return self.cell.cpu.memory
+
+    @property
+    def now_ns(self) -> int:
+        return self.cell.now_ns
+
+    @property
+    def scan_period_ns(self) -> int:
+        return self.cell.scan_period_ns
+
+    def _s32s(self, prefix: str) -> tuple[int, ...]:
+        return tuple(
+            self.memory.get_s32("D", contract.INDEX[f"{prefix}_{a}"]) for a in contract.AXES
+        )
+
+    def step(self, scans: int = 1) -> None:
+        mem = self.memory
+        for _ in range(scans):
+            self.cell.step(1)
+            m17, m23 = mem.m[17], mem.m[contract.INDEX["st_move_done"]]
+            if m17 and not self._m17:
+                self.freqs.append(self._s32s("freq"))
+            if m23 and not self._m23:
+                self.arrivals.append((mem.d[kc.INDEX["point_index"]], self._s32s("position")))
+            self._m17, self._m23 = m17, m23
 
 
 def _run(boxes: int) -> None:
     cell = Cell(program=program(), program_file=FILE)
     job = plan_job(cell.desc, boxes=boxes)
-    mem = cell.cpu.memory
-    freq_mismatch: list[tuple[int, int]] = []
-
-    def on_move(box: int, segment: int, st: PlcStatus) -> None:
-        plan = job.boxes[box - 1].segments[segment - 1]
-        got = tuple(mem.get_s32("D", contract.INDEX[f"freq_{a}"]) for a in contract.AXES)
-        want = tuple(plan.move.freq_hz(a) for a in contract.AXES)
-        if got != want:
-            freq_mismatch.append((box, segment))
-        assert st.positions_pls == plan.move.target_pls, (box, segment)
+    rec = SegmentRecorder(cell)
+    placed: list[int] = []
 
     async def main() -> int:
-        async with PlcClient(LockstepLink(cell)) as plc:
+        async with PlcClient(LockstepLink(rec)) as plc:
             await plc.home()
-            result = await run_plc_kinematics_job(plc, cell.desc, boxes, on_move=on_move)
-            assert result.moves == 10 * boxes
+            result = await run_plc_kinematics_job(
+                plc, cell.desc, boxes, on_box=lambda box, st: placed.append(box)
+            )
+            assert result.cycles == boxes
             return result.boxes_placed_plc
 
     assert asyncio.run(main()) == boxes
+    assert placed == list(range(1, boxes + 1))
     assert [p.box for p in cell.placements] == list(range(1, boxes + 1))
-    assert freq_mismatch == []  # eq. 18's whole-Hz choice agrees with hmi.linkage here
+    # after homing: the approach to P, then per box the ten segments the PLC sequenced itself,
+    # each at the plan's point with the plan's frequencies
+    segments = [seg for box in job.boxes for seg in box.segments]
+    want_points = [kc.POINTS.index(end) for _b in job.boxes for _s, end, _a in SEGMENTS]
+    assert [k for k, _pos in rec.arrivals[-len(segments) - 1 :]] == [0, *want_points]
+    assert [pos for _k, pos in rec.arrivals[-len(segments) :]] == [
+        s.move.target_pls for s in segments
+    ]
+    want_freqs = [tuple(s.move.freq_hz(a) for a in contract.AXES) for s in segments]
+    assert rec.freqs[-len(segments) :] == want_freqs  # eq. 18's whole-Hz choice agrees
 
 
 def test_a_two_box_job_runs_end_to_end_in_lockstep() -> None:
@@ -144,4 +190,4 @@ def test_the_extra_contract_is_separate_and_used_by_the_program() -> None:
         assert entry.device not in base, entry.name
         assert entry.device in words, entry.name
     shipped = resources.files("emulator.cell").joinpath("programs/palletizer.il").read_text()
-    assert not any(re.search(rf"\b{e.device}\b", shipped) for e in kc.ENTRIES if e.device != "M40")
+    assert not any(re.search(rf"\b{e.device}\b", shipped) for e in kc.ENTRIES if e.device != "M45")
