@@ -15,7 +15,8 @@ from collections.abc import Sequence
 from typing import Protocol
 
 from cellspec.errors import ProgramError
-from emulator.plc.instructions import Group, Operand
+from emulator.plc.instructions import Group
+from emulator.plc.operands import Operand
 
 
 class Instruction(Protocol):

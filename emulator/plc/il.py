@@ -2,7 +2,7 @@
 
 One instruction per line: a mnemonic, then its operands separated by blanks; `;` starts a
 comment; blank lines are ignored; case does not matter. Every operand is checked against the
-FX3U operand rules (il_spec.py), and the rung structure (LD/ANB/ORB blocks, the MPS stack of
+FX3U operand rules (operands.py), and the rung structure (LD/ANB/ORB blocks, the MPS stack of
 depth 11) is checked as a whole, so a program that parses runs without structural surprises.
 The first problem found is raised as ProgramError(file, line, column, reason); docs/il.md is
 the prose description of the dialect.
@@ -16,14 +16,12 @@ from dataclasses import dataclass, replace
 from cellspec.devices import C32_FIRST, word_exists
 from cellspec.errors import ProgramError
 from emulator.plc.flow_check import check_flow
-from emulator.plc.instructions import (
+from emulator.plc.instructions import Group, Spec, lookup
+from emulator.plc.operands import (
     LABEL_COUNT,
-    Group,
     Operand,
     OperandError,
-    Spec,
     bit_run_problem,
-    lookup,
     resolve_operand,
 )
 

@@ -13,7 +13,7 @@ from typing import Any
 
 from cellspec.devices import C32_FIRST
 from emulator.plc.il import Instruction
-from emulator.plc.instructions import Operand
+from emulator.plc.operands import Operand
 
 BIT_TABLE = {"X": "x", "Y": "y", "M": "m", "S": "s", "TS": "ts", "CS": "cs"}
 WORD_TABLE = {"D": "d", "R": "r", "TN": "tn"}

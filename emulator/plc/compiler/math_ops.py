@@ -12,7 +12,8 @@ from array import array
 
 from emulator.plc.compiler.expr import BIT_TABLE, WORD_TABLE, Emitter, read, store
 from emulator.plc.il import Instruction
-from emulator.plc.instructions import FLOAT_OPS, Operand
+from emulator.plc.instructions import FLOAT_OPS
+from emulator.plc.operands import Operand
 from emulator.plc.scan import VALUE_ERROR_CODE
 
 

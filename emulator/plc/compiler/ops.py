@@ -28,7 +28,8 @@ from emulator.plc.compiler.math_ops import math_body
 from emulator.plc.devices import DeviceMemory
 from emulator.plc.floats import make_float_op
 from emulator.plc.il import Instruction
-from emulator.plc.instructions import POSITIONING, Operand
+from emulator.plc.instructions import POSITIONING
+from emulator.plc.operands import Operand
 from emulator.plc.ports import PositioningPort, SpecialUnit
 from emulator.plc.scan import (
     M_ABNORMAL,
