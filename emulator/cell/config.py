@@ -15,7 +15,7 @@ from cellspec.description import Axes, CellDescription
 from cellspec.errors import ConfigError, ParameterError
 from cellspec.table import Table
 from emulator.cell.wiring import IoAssignment, build_io
-from emulator.drive.mrj4a import DriveParams
+from emulator.drive.mrj4a import RENAMED, VALIDATORS, DriveParams
 from emulator.mechanics.robot import AXES, AxisSwitches, SwitchLayout
 
 DEFAULT_SCAN_PERIOD_US = 1000  # FX3U scan; the paper's cell needs ~1 ms (docs/cell.md)
@@ -24,7 +24,7 @@ DEFAULT_SCAN_PERIOD_US = 1000  # FX3U scan; the paper's cell needs ~1 ms (docs/c
 DEFAULT_PA13 = 0x0101
 GRIPPER_CLOSE_TIME_MS = 150  # solenoid gripper, close/open time until the sensor changes (R)
 
-_DRIVE_INT_KEYS = ("pa01", "pa05", "pa06", "pa07", "pa10", "pa13", "pa14", "pc17", "pc24", "pc51")
+_DRIVE_INT_KEYS = tuple(name.lower() for name in VALIDATORS)  # pa01 ... pc51 (docs/drive.md)
 _DRIVE_FLOAT_KEYS = ("kp_rad_s", "max_speed_rpm")
 _SWITCH_KEYS = ("dog_min", "dog_max", "limit_min", "limit_max", "hard_min", "hard_max")
 
@@ -138,10 +138,20 @@ def _read_io(t: Table, file: str) -> IoAssignment:
 
 
 def _read_drive(t: Table, base: DriveParams) -> DriveParams:
+    """One [drives.<axis>] table over `base`: each parameter checked on its own (the error names
+    its key), then the set as a whole (the gear ratio ties PA05, PA06, PA07 and PA21)."""
+    for old, (new, why) in RENAMED.items():
+        if t.has(old.lower()):
+            raise t.error(old.lower(), t.raw()[old.lower()], f"renamed {new.lower()}: {why}")
     changes: dict[str, int | float] = {}
     for key in _DRIVE_INT_KEYS:
         if t.has(key):
-            changes[key] = t.int(key, ge=0)
+            value = t.int(key, ge=0)
+            try:
+                VALIDATORS[key.upper()](value)
+            except ParameterError as exc:
+                raise t.error(key, value, str(exc)) from exc
+            changes[key] = value
     for key in _DRIVE_FLOAT_KEYS:
         if t.has(key):
             changes[key] = t.float(key, gt=0.0)

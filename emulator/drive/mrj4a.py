@@ -32,6 +32,7 @@ from emulator.drive.params import (
     GEAR_RATIO_MAX,
     GEAR_RATIO_MIN,
     GEAR_TERM_MAX,
+    RENAMED,
     VALIDATORS,
     WARN_FORCED_STOP,
     WARN_STROKE_END,
@@ -61,7 +62,9 @@ __all__ = [
     "GEAR_RATIO_MIN",
     "GEAR_TERM_MAX",
     "MRJ4A",
+    "RENAMED",
     "TRANSITIONS",
+    "VALIDATORS",
     "WARN_FORCED_STOP",
     "WARN_STROKE_END",
     "Z_PHASE_WIDTH_ENC",
@@ -105,7 +108,7 @@ class MRJ4A(DriveStateMachine):
         self._decel = self._wmax / (p.pc51 / 1000.0) if p.pc51 else math.inf
         self._limit_pps = min(pa13_filter_pps(p.pa13), p.max_input_pps)
         self._decode = line_decoder(p.pa13)
-        self._alarm_enc = p.pc24 * ENCODER_PULSES_PER_REV
+        self._alarm_enc = p.pc43 * ENCODER_PULSES_PER_REV
         self._inp_limit = p.pa10 * self._cmx  # INP: |droop| × CDV ≤ PA10 × CMX
         self._dt_ns: int | None = None  # no interval cached: the next advance() computes it
         self._t = 0.0
@@ -130,6 +133,8 @@ class MRJ4A(DriveStateMachine):
         """Set one PA/PC parameter (servo off only): StateError otherwise, ParameterError for
         a value outside its range; nothing changes on error."""
         key = name.upper()
+        if key in RENAMED:
+            raise ParameterError(f"{self._tag()}{name}: use {RENAMED[key][0]}: {RENAMED[key][1]}")
         if key not in VALIDATORS:
             raise ParameterError(
                 f"{self._tag()}{name}: no such parameter ({', '.join(VALIDATORS)})"

@@ -73,9 +73,15 @@ VALIDATORS: dict[str, Callable[[int], None]] = {
     "PA13": _check_pa13,
     "PA14": lambda v: _check_range("PA14", v, 0, 1),
     "PC17": lambda v: _check_range("PC17", v, 0, 10000),
-    "PC24": lambda v: _check_range("PC24", v, 1, 1000),
+    "PC43": lambda v: _check_range("PC43", v, 1, 1000),
     "PC51": lambda v: _check_range("PC51", v, 0, 20000),
 }
+
+# Names this model once gave a parameter that the MR-J4-A calls otherwise: old -> (new, why).
+RENAMED: dict[str, tuple[str, str]] = {
+    "PC24": ("PC43", "the error excessive alarm level (AL.52) is PC43 on the MR-J4-A; PC24 is "
+             "a function-selection word"),
+}  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,7 +97,7 @@ class DriveParams:
     pa13: int = 0x0100  # command input form (HW initial 0100h: FP/RP, positive, <=1 Mpps)
     pa14: int = 0  # rotation direction: 0 forward = CCW, 1 forward = CW (R)
     pc17: int = 50  # zero speed ZSP, r/min (R)
-    pc24: int = 3  # error excessive alarm level, revolutions (HW default 3)
+    pc43: int = 3  # error excessive alarm level, revolutions (HW PC43, default 3)
     pc51: int = 100  # forced stop deceleration time, ms from max speed to 0 (R)
     kp_rad_s: float = 37.0  # position loop gain (R: auto-tuning default response)
     max_speed_rpm: float = 6000.0  # motor maximum speed (R: HG-KR class)

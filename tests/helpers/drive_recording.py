@@ -186,7 +186,7 @@ def scenarios() -> list[dict[str, Any]]:
     # the loop saturates (300 r/min) and reverses; fractional gear
     add(
         "saturation",
-        {"pa13": 0x0001, "pa05": 0, "pa06": 4000, "pa07": 7, "max_speed_rpm": 300.0, "pc24": 20},
+        {"pa13": 0x0001, "pa05": 0, "pa06": 4000, "pa07": 7, "max_speed_rpm": 300.0, "pc43": 20},
         [["place", -5 * N + 100], ["i", ON]]
         + [["a", MS, 150, 0, 0, 1]] * 30  # 85,714 enc per ms against 20,972: saturated
         + [["a", MS, 150, 0, 0, 0]] * 30  # reversed while saturated
@@ -222,7 +222,7 @@ def scenarios() -> list[dict[str, Any]]:
     ]
     add(
         "alarms",
-        {**sign, "pc24": 1, "max_speed_rpm": 100.0},
+        {**sign, "pc43": 1, "max_speed_rpm": 100.0},
         [["i", ON]]
         + [["a", MS, 250, 0, 0, 1], ["a", MS, 250, 0, 0, 1], ["reset"], ["a", MS, 0, 0, 0, 1]]
         + [["reset"], ["i", ON]]

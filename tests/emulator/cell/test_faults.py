@@ -1,7 +1,7 @@
 """Faults at cell level: a blocked axis (AL.52), a too-fast command input (AL.35), the
 emergency stop; each must reach the PLC as the register contract says and stop the motion.
 
-Expected values: MR-J4-A AL.52 at a droop beyond PC24 = 3 revolutions (30,000 command pulses
+Expected values: MR-J4-A AL.52 at a droop beyond PC43 = 3 revolutions (30,000 command pulses
 at PA05 = 10000), AL.35 once the line frequency exceeds max_input_pps, the contract's alarm
 bits (0-3 drive x, y, z, w; 5 not homed; 6 emergency stop), the program's decel time (100 ms).
 """
@@ -17,7 +17,7 @@ from tests.helpers.cell import (
     AXES,
     CLEAR_PULSE_MS,
     PA10_PLS,
-    PC24_REV,
+    PC43_REV,
     PULSES_PER_REV,
     QUICK,
     alarm_code,
@@ -77,7 +77,7 @@ def test_blocked_axis_raises_al52_stops_and_needs_homing(axis: str) -> None:
     # The drive alarms when the command is 3 rev ahead of the locked shaft; the PLC sees ALM
     # at the next input refresh, while at most one more scan of pulses (50 at 50 kHz) went out.
     ahead = positions(cell)[k] - blocked_at
-    limit = PC24_REV * PULSES_PER_REV
+    limit = PC43_REV * PULSES_PER_REV
     assert limit - HOMING_OFFSET_PLS < ahead <= limit + 50 + HOMING_OFFSET_PLS
     assert not flag(cell, "st_homed")  # a drive alarm loses the reference
     assert not flag(cell, "st_moving")

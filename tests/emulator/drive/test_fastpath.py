@@ -106,7 +106,7 @@ OPS = st.lists(
 @settings(max_examples=80, deadline=None)
 @given(OPS)
 def test_outputs_always_equal_the_state_worked_out_afresh(ops: list[tuple[str, int, bool]]) -> None:
-    d = make(pc24=1)  # 1 rev error excessive: AL.52 within reach; > 200 pulses: AL.35
+    d = make(pc43=1)  # 1 rev error excessive: AL.52 within reach; > 200 pulses: AL.35
     for op, n, read in ops:
         if op == "advance":
             d.advance(MS, LineSignal(abs(n), False), FWD if n >= 0 else REV)

@@ -234,7 +234,7 @@ def test_trace_command_for_a_scenario_writes_a_vcd_read_back(tmp_path: Path) -> 
     assert set(dump) == {"alarm_code", "droop_y", "freq_y"}
     alarm_at = next(t for t, v in dump["alarm_code"] if v == 2)  # bit 1: y drive alarm
     droop_before = [v for t, v in dump["droop_y"] if t < alarm_at]
-    # AL.52 trips when the droop passes PC24 = 3 rev = 30,000 command pulses (PA05 = 10000)
+    # AL.52 trips when the droop passes PC43 = 3 rev = 30,000 command pulses (PA05 = 10000)
     assert max(abs(v) for v in droop_before) > 30_000  # type: ignore[arg-type]
 
 
