@@ -10,12 +10,20 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
+from fractions import Fraction
 
 from cellspec.description import Axes, CellDescription
 from cellspec.errors import ConfigError, ParameterError
 from cellspec.table import Table
 from emulator.cell.wiring import IoAssignment, build_io
-from emulator.drive.mrj4a import RENAMED, VALIDATORS, DriveParams
+from emulator.drive.mrj4a import (
+    ENCODER_PULSES_PER_REV,
+    PA21_INITIAL,
+    RENAMED,
+    VALIDATORS,
+    DriveParams,
+    pa21_selects_pa05,
+)
 from emulator.mechanics.robot import AXES, AxisSwitches, SwitchLayout
 
 DEFAULT_SCAN_PERIOD_US = 1000  # FX3U scan; the paper's cell needs ~1 ms (docs/cell.md)
@@ -59,8 +67,11 @@ class EmulatorConfig:
 
 
 def default_drive(axes: Axes, axis: str) -> DriveParams:
-    """The paper's drive setting: pulse train + sign, PA05 = the axis's pulses per rev."""
-    return DriveParams(pa05=getattr(axes, axis).pulses_per_rev, pa13=DEFAULT_PA13)
+    """The paper's drive setting: pulse train + sign; the gear is the axis's pulses_per_rev as
+    PA05, which PA21 selects (digit 4 = 1, its initial value: docs/hardware.md#mr-j4-a PA05)."""
+    return DriveParams(
+        pa05=getattr(axes, axis).pulses_per_rev, pa21=PA21_INITIAL, pa13=DEFAULT_PA13
+    )
 
 
 def default_switches(axes: Axes) -> SwitchLayout:
@@ -107,7 +118,9 @@ def read_emulator_sections(root: Table, axes: Axes, *, file: str) -> EmulatorCon
         t = root.table("drives")
         for axis in AXES:
             if t.has(axis):
-                drives[axis] = _read_drive(t.table(axis), drives[axis])
+                sub = t.table(axis)
+                drives[axis] = _read_drive(sub, drives[axis])
+                _check_gear_matches_axis(sub, drives[axis], getattr(axes, axis).pulses_per_rev)
         t.finish()
     switches = base.switches
     if root.has("switches"):
@@ -160,8 +173,31 @@ def _read_drive(t: Table, base: DriveParams) -> DriveParams:
     t.finish()
     try:
         return dataclasses.replace(base, **changes)  # type: ignore[arg-type]
-    except ParameterError as exc:
-        raise t.error(next(iter(changes), ""), changes, str(exc)) from exc
+    except ParameterError as exc:  # each value is valid alone: the gear ratio PA06/PA07 is not
+        key = next((k for k in ("pa06", "pa07", "pa21") if k in changes), "")
+        raise t.error(key, changes.get(key), str(exc)) from exc
+
+
+def _check_gear_matches_axis(t: Table, params: DriveParams, pulses_per_rev: int) -> None:
+    """The drive's gear must turn the motor once per `pulses_per_rev` command pulses, the
+    axis's value the HMI plans with (encoder pulses per rev × CDV / CMX, exactly)."""
+    cmx, cdv = params.gear()
+    if pulses_per_rev * cmx == ENCODER_PULSES_PER_REV * cdv:
+        return
+    per_rev = Fraction(ENCODER_PULSES_PER_REV * cdv, cmx)
+    per_rev_text = str(per_rev) if per_rev.denominator == 1 else f"{float(per_rev):.10g}"
+    if pa21_selects_pa05(params.pa21):
+        key, value, how = "pa05", params.pa05, f"PA05 = {pulses_per_rev}"
+    else:
+        key, value = "pa06", params.pa06
+        gear = Fraction(ENCODER_PULSES_PER_REV, pulses_per_rev)
+        how = f"PA06/PA07 = {gear.numerator}/{gear.denominator} or PA21 digit 4 = 1 with PA05"
+    raise t.error(
+        key,
+        value,
+        f"the drive turns the motor once per {per_rev_text} command pulses but the axis's "
+        f"pulses_per_rev is {pulses_per_rev} (the HMI plans with it): set {how}",
+    )
 
 
 def _read_switches(t: Table, base: SwitchLayout) -> SwitchLayout:

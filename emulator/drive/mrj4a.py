@@ -32,12 +32,14 @@ from emulator.drive.params import (
     GEAR_RATIO_MAX,
     GEAR_RATIO_MIN,
     GEAR_TERM_MAX,
+    PA21_INITIAL,
     RENAMED,
     VALIDATORS,
     WARN_FORCED_STOP,
     WARN_STROKE_END,
     Z_PHASE_WIDTH_ENC,
     DriveParams,
+    pa21_selects_pa05,
 )
 from emulator.drive.state import (
     TRANSITIONS,
@@ -62,6 +64,7 @@ __all__ = [
     "GEAR_RATIO_MIN",
     "GEAR_TERM_MAX",
     "MRJ4A",
+    "PA21_INITIAL",
     "RENAMED",
     "TRANSITIONS",
     "VALIDATORS",
@@ -75,6 +78,7 @@ __all__ = [
     "DriveParams",
     "DriveState",
     "decode_lines",
+    "pa21_selects_pa05",
 ]
 
 # DriveState members as module constants: an Enum member lookup through the class costs

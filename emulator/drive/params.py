@@ -19,6 +19,11 @@ GEAR_RATIO_MIN = 1 / 27649  # MR-J4 allowed CMX/CDV range (R: widely quoted, not
 GEAR_RATIO_MAX = 8484
 GEAR_TERM_MAX = 16_777_215  # PA06/PA07 upper bound (R)
 Z_PHASE_WIDTH_ENC = 1  # OP window width at each whole revolution (R, see docs/drive.md)
+# PA21 (function selection A-3), HW PA05 row, R: digit 4 selects the electronic gear, 1 = PA05
+# (initial), 0 = PA06/PA07; digit 1 = one-touch tuning (initial 1; no effect in this model).
+PA21_GEAR_PA05 = 1
+PA21_INITIAL = 0x1001
+PA05_INITIAL = 10_000  # command pulses per revolution (HW PA05, R)
 
 AL_COMMAND_FREQUENCY = 0x35  # AL.35 (HW, R)
 AL_ERROR_EXCESSIVE = 0x52  # AL.52 (HW, R)
@@ -56,22 +61,31 @@ def _check_pa13(value: int) -> None:
         )
 
 
-def _check_pa05(value: int) -> None:
-    if value != 0 and not MRJ4_PA05_MIN <= value <= MRJ4_PA05_MAX:
+def _check_pa21(value: int) -> None:
+    d = _digits(value)
+    if not 0 <= value <= 0xFFFF or d[0] > 1 or d[1:3] != (0, 0) or d[3] > 1:
         raise ParameterError(
-            f"PA05={value}: allowed 0 (use PA06/PA07) or {MRJ4_PA05_MIN}..{MRJ4_PA05_MAX}"
+            f"PA21={value:#06x}: digit 1 (one-touch tuning) 0-1, digits 2-3 0, digit 4 "
+            "(electronic gear selection: 0 PA06/PA07, 1 PA05) 0-1 (allowed 0000h..1001h)"
         )
+
+
+def pa21_selects_pa05(pa21: int) -> bool:
+    """PA21 digit 4, the electronic gear selection: 1 = PA05 pulses per revolution (the
+    initial value), 0 = the gear PA06/PA07 (HW PA05, R)."""
+    return (pa21 >> 12) & 0xF == PA21_GEAR_PA05
 
 
 # name -> validator; the table set_parameter() and DriveParams() both use (HW rows, R ranges).
 VALIDATORS: dict[str, Callable[[int], None]] = {
     "PA01": _check_pa01,
-    "PA05": _check_pa05,
+    "PA05": lambda v: _check_range("PA05", v, MRJ4_PA05_MIN, MRJ4_PA05_MAX),
     "PA06": lambda v: _check_range("PA06", v, 1, GEAR_TERM_MAX),
     "PA07": lambda v: _check_range("PA07", v, 1, GEAR_TERM_MAX),
     "PA10": lambda v: _check_range("PA10", v, 0, 65535),
     "PA13": _check_pa13,
     "PA14": lambda v: _check_range("PA14", v, 0, 1),
+    "PA21": _check_pa21,
     "PC17": lambda v: _check_range("PC17", v, 0, 10000),
     "PC43": lambda v: _check_range("PC43", v, 1, 1000),
     "PC51": lambda v: _check_range("PC51", v, 0, 20000),
@@ -90,12 +104,13 @@ class DriveParams:
     hardware or tuning. Constructing one validates every field (ParameterError)."""
 
     pa01: int = 0x1000  # operation mode: position control (R: MR-J4-A initial value)
-    pa05: int = 0  # FBP command pulses per rev; 0 = use the gear PA06/PA07 (R)
-    pa06: int = 1  # CMX electronic gear numerator (HW)
+    pa05: int = PA05_INITIAL  # FBP command pulses per rev, used when PA21 selects it (HW, R)
+    pa06: int = 1  # CMX electronic gear numerator, used when PA21 selects the gear (HW)
     pa07: int = 1  # CDV electronic gear denominator (HW)
     pa10: int = 100  # in-position range, command pulses (HW default 100)
     pa13: int = 0x0100  # command input form (HW initial 0100h: FP/RP, positive, <=1 Mpps)
     pa14: int = 0  # rotation direction: 0 forward = CCW, 1 forward = CW (R)
+    pa21: int = PA21_INITIAL  # function selection A-3: digit 4 = the gear selection (HW, R)
     pc17: int = 50  # zero speed ZSP, r/min (R)
     pc43: int = 3  # error excessive alarm level, revolutions (HW PC43, default 3)
     pc51: int = 100  # forced stop deceleration time, ms from max speed to 0 (R)
@@ -106,7 +121,7 @@ class DriveParams:
     def __post_init__(self) -> None:
         for name, check in VALIDATORS.items():
             check(getattr(self, name.lower()))
-        check_gear(self.pa05, self.pa06, self.pa07)
+        check_gear(self.pa21, self.pa06, self.pa07)
         if not (self.kp_rad_s > 0 and self.max_speed_rpm > 0 and self.max_input_pps > 0):
             raise ParameterError(
                 f"kp_rad_s={self.kp_rad_s}, max_speed_rpm={self.max_speed_rpm}, "
@@ -114,15 +129,16 @@ class DriveParams:
             )
 
     def gear(self) -> tuple[int, int]:
-        """(CMX, CDV): encoder pulses = command pulses × CMX / CDV; PA05 ≠ 0 overrides."""
-        if self.pa05:
+        """(CMX, CDV): encoder pulses = command pulses × CMX / CDV. PA21 selects PA05
+        (CMX/CDV = 4,194,304 / PA05) or the gear PA06/PA07 (docs/hardware.md#mr-j4-a PA05)."""
+        if pa21_selects_pa05(self.pa21):
             return ENCODER_PULSES_PER_REV, self.pa05
         return self.pa06, self.pa07
 
 
-def check_gear(pa05: int, pa06: int, pa07: int) -> None:
-    """ParameterError unless CMX/CDV lies in the allowed range (only when PA05 = 0 uses it)."""
-    if pa05 == 0 and not GEAR_RATIO_MIN < pa06 / pa07 < GEAR_RATIO_MAX:
+def check_gear(pa21: int, pa06: int, pa07: int) -> None:
+    """ParameterError unless CMX/CDV lies in the allowed range (only when PA21 selects it)."""
+    if not pa21_selects_pa05(pa21) and not GEAR_RATIO_MIN < pa06 / pa07 < GEAR_RATIO_MAX:
         raise ParameterError(
             f"PA06/PA07={pa06}/{pa07}: CMX/CDV must lie in 1/27649..8484 "
             "(when changing both, set the one that keeps the ratio in range first)"

@@ -174,7 +174,7 @@ def scenarios() -> list[dict[str, Any]]:
     # OP at the window's edges: 1 encoder pulse per command pulse, around a Z-phase
     add(
         "z-phase edges",
-        {"pa13": 0x0001, "pa05": 0, "pa06": 1, "pa07": 1, "kp_rad_s": 2000.0},
+        {"pa13": 0x0001, "pa21": 0x0001, "pa06": 1, "pa07": 1, "kp_rad_s": 2000.0},
         [["place", -2 * N - 3], ["i", ON], *_moves(rng, 1, 60, 3)],
     )
     # the filter digit binds (500 kpps with a 4 Mpps input): AL.35 above 500 pulses per ms
@@ -186,7 +186,14 @@ def scenarios() -> list[dict[str, Any]]:
     # the loop saturates (300 r/min) and reverses; fractional gear
     add(
         "saturation",
-        {"pa13": 0x0001, "pa05": 0, "pa06": 4000, "pa07": 7, "max_speed_rpm": 300.0, "pc43": 20},
+        {
+            "pa13": 0x0001,
+            "pa21": 0x0001,
+            "pa06": 4000,
+            "pa07": 7,
+            "max_speed_rpm": 300.0,
+            "pc43": 20,
+        },
         [["place", -5 * N + 100], ["i", ON]]
         + [["a", MS, 150, 0, 0, 1]] * 30  # 85,714 enc per ms against 20,972: saturated
         + [["a", MS, 150, 0, 0, 0]] * 30  # reversed while saturated

@@ -44,7 +44,17 @@ def test_the_sections_are_optional_and_default_to_the_papers_wiring() -> None:
     for axis in "xyzw":
         drive = emu.drives[axis]
         assert drive.pa13 & 0xF == 1  # pulse train + sign (paper section 3)
+        # the axis's pulses_per_rev as PA05, selected by PA21's digit 4 (its initial value)
         assert drive.pa05 == getattr(load_cell().axes, axis).pulses_per_rev
+        assert drive.pa21 == 0x1001
+
+
+def test_a_drive_gear_equal_to_the_axis_pulses_per_rev_is_accepted() -> None:
+    # 4,194,304 / 10,000 = 262,144 / 625: PA06/PA07 give the same gear as PA05 = 10000
+    drive = load("[drives.x]\npa21 = 0x0001\npa06 = 262144\npa07 = 625\n").drives["x"]
+    cmx, cdv = drive.gear()
+    assert (cmx, cdv) == (262_144, 625)
+    assert 10_000 * cmx == 4_194_304 * cdv
 
 
 def test_overrides_apply() -> None:
@@ -82,6 +92,11 @@ def test_overrides_apply() -> None:
         ("[drives.x]\npc24 = 3\n", "drives.x.pc24", ["renamed pc43", "function-selection"]),
         ("[drives.x]\npc43 = 1001\n", "drives.x.pc43", ["1001", "PC43", "1..1000"]),
         ("[drives.x]\npa10 = -1\n", "drives.x.pa10", ["-1", "≥ 0"]),
+        ("[drives.x]\npa05 = 500\n", "drives.x.pa05", ["500", "1000..1000000"]),
+        ("[drives.x]\npa05 = 5000\n", "drives.x.pa05", ["5000", "pulses_per_rev is 10000"]),
+        ("[drives.x]\npa21 = 0x2001\n", "drives.x.pa21", ["8193", "PA21=0x2001"]),
+        ("[drives.x]\npa21 = 0x0001\n", "drives.x.pa06", ["once per 4194304", "262144/625"]),
+        ("[drives.x]\npa21 = 1\npa06 = 9000\n", "drives.x.pa06", ["9000", "CMX/CDV"]),
         ("[drives.q]\npa10 = 1\n", "drives.q", ["unknown key"]),
         ("[switches.x]\ndog_min = 50.0\n", "switches.x", ["dog_min < dog_max"]),
         ("[start]\nx_mm = 5000.0\n", "start.x_mm", ["5000", "hard stops"]),

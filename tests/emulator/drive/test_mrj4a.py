@@ -46,7 +46,7 @@ def test_pa05_sets_pulses_per_revolution() -> None:
 
 
 def test_fractional_gear_keeps_the_remainder() -> None:
-    d = make(pa05=0, pa06=3, pa07=7)
+    d = make(pa21=0x0001, pa06=3, pa07=7)
     seen = []
     for _ in range(7):
         d.advance(MS, LineSignal(1, False), FWD)
@@ -66,7 +66,7 @@ def test_fractional_gear_keeps_the_remainder() -> None:
 def test_gear_never_loses_or_doubles_a_pulse(cmx: int, cdv: int, moves: list[int]) -> None:
     if not 1 / 27649 < cmx / cdv < 8484:
         return
-    d = make(pa05=0, pa06=cmx, pa07=cdv)
+    d = make(pa21=0x0001, pa06=cmx, pa07=cdv)
     for m in moves:
         d.advance(MS, LineSignal(abs(m), False), FWD if m >= 0 else REV)
     total = sum(moves)
@@ -265,12 +265,12 @@ def test_em2_forced_stop_decelerates_per_pc51() -> None:
         ("PA13", 0x0003, r"PA13=0x0003: digit 1 \(form\) 0-2"),
         ("PA13", 0x0021, r"digit 2 \(logic\) 0-1"),
         ("PA13", 0x0401, r"digit 3 \(filter\) 0-3"),
-        ("PA05", 500, r"PA05=500: allowed 0 \(use PA06/PA07\) or 1000..1000000"),
+        ("PA05", 500, r"PA05=500: allowed range 1000..1000000"),
         ("PA06", 0, r"PA06=0: allowed range 1..16777215"),
         ("PA10", 70000, r"PA10=70000: allowed range 0..65535"),
         ("PA14", 2, r"PA14=2: allowed range 0..1"),
         ("PA01", 0x1002, r"PA01=0x1002: only position control"),
-        ("PA06", 9000, r"PA06/PA07=9000/1: CMX/CDV must lie in 1/27649..8484"),
+        ("PA21", 0x2001, r"PA21=0x2001: digit 1 \(one-touch tuning\) 0-1"),
         ("PA99", 1, r"PA99: no such parameter"),
     ],
 )
