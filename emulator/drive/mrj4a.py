@@ -33,6 +33,7 @@ from emulator.drive.params import (
     GEAR_RATIO_MIN,
     GEAR_TERM_MAX,
     PA21_INITIAL,
+    RD_DELAY_NS,
     RENAMED,
     VALIDATORS,
     WARN_FORCED_STOP,
@@ -65,6 +66,7 @@ __all__ = [
     "GEAR_TERM_MAX",
     "MRJ4A",
     "PA21_INITIAL",
+    "RD_DELAY_NS",
     "RENAMED",
     "TRANSITIONS",
     "VALIDATORS",
@@ -85,6 +87,7 @@ __all__ = [
 # ~0.1 us in Python 3.11, and advance() and the outputs test the state every scan.
 _SERVO_ON = DriveState.SERVO_ON
 _OFF = DriveState.OFF
+_READY = DriveState.READY
 _REST_SNAP_ENC = 1e-3  # droop this small at zero command speed is settled (numerical only)
 
 
@@ -194,7 +197,7 @@ class MRJ4A(DriveStateMachine):
             net = self._command_count(pp, np)
             p0 = s.position_f
         if s.state is not _SERVO_ON:
-            self._coast(p0)
+            self._coast(p0, dt_ns)
             return
         # Servo on: accept the command pulses (exact: the gear's remainder stays in cmd_num).
         s.last_net_pls = net
@@ -244,20 +247,27 @@ class MRJ4A(DriveStateMachine):
         s.over_frequency = pulses * 1_000_000_000 > self._limit_dt
         if s.over_frequency and s.state is _SERVO_ON:
             self._raise_alarm(AL_COMMAND_FREQUENCY)
+        if s.state is not _SERVO_ON and s.state is not _OFF:
+            s.lost_command_pls += fwd + rev  # RD off: the drive does not follow them (HW RD)
         if not i.lsp:
             fwd = 0
         if not i.lsn:
             rev = 0
         return fwd - rev
 
-    def _coast(self, p0: float) -> None:
-        """The rest of advance() with the servo off: coast to a stop, the command follows."""
+    def _coast(self, p0: float, dt_ns: int) -> None:
+        """The rest of advance() with the servo off: coast to a stop, the command follows;
+        READY with SON on counts the RD delay and turns the servo on at its end (HW RD, R)."""
         s = self._s
         s.last_net_pls = 0
         p1 = coast(s, self._t, p0, self._decel)
         self._follow_feedback()  # (which drops _out)
         lo, hi = (p0, p1) if p0 <= p1 else (p1, p0)
         s.op = s.state is not _OFF and z_window_hit(lo, hi)
+        if s.state is _READY and self._in.son:
+            s.son_wait_ns += dt_ns
+            if s.son_wait_ns >= RD_DELAY_NS:
+                self._base_on()
 
     # ---- outputs -----------------------------------------------------------------------
     def outputs(self) -> tuple[bool, bool, bool, bool]:
@@ -299,7 +309,15 @@ class MRJ4A(DriveStateMachine):
 
     @property
     def rd(self) -> bool:
+        """Ready: servo on, RD_DELAY_NS after SON (HW RD, R)."""
         return self._s.state is _SERVO_ON
+
+    @property
+    def lost_command_pls(self) -> int:
+        """Command pulses that arrived while the drive was powered with RD off (before RD
+        after SON, servo off, alarm, forced stop): not followed, counted since the drive was
+        built (snapshot core `lost_command_pls`)."""
+        return self._s.lost_command_pls
 
     @property
     def inp(self) -> bool:

@@ -24,6 +24,10 @@ Z_PHASE_WIDTH_ENC = 1  # OP window width at each whole revolution (R, see docs/d
 PA21_GEAR_PA05 = 1
 PA21_INITIAL = 0x1001
 PA05_INITIAL = 10_000  # command pulses per revolution (HW PA05, R)
+# SON -> RD (HW RD row, R): the base circuit turns on about 95 ms after SON and RD about 5 ms
+# later; modelled as one step, servo on and RD together, at the end of the interval that
+# reaches SON + RD_DELAY_NS. Command pulses before it are not followed (lost, counted).
+RD_DELAY_NS = 100_000_000
 
 AL_COMMAND_FREQUENCY = 0x35  # AL.35 (HW, R)
 AL_ERROR_EXCESSIVE = 0x52  # AL.52 (HW, R)

@@ -101,6 +101,8 @@ class DriveCore:
     over_frequency: bool = False  # last interval's line frequency beyond the limit
     op: bool = False
     blocked: bool = False  # fault: shaft locked (a crash into a hard stop)
+    son_wait_ns: int = 0  # READY with SON on for this long: RD at RD_DELAY_NS (docs/drive.md)
+    lost_command_pls: int = 0  # command pulses received powered with RD off (not followed)
 
 
 def snapshot_data(
@@ -168,19 +170,25 @@ class DriveStateMachine:
         if nxt is not _S.SERVO_ON:
             self._follow_feedback()
         self._s.state = nxt
+        self._s.son_wait_ns = 0  # a READY reached now waits its whole RD delay
 
     def _settle(self) -> None:
-        """Apply the level-driven transitions the inputs call for (EM2, SON)."""
+        """Apply the level-driven transitions the inputs call for (EM2, SON off). SON on in
+        READY turns the servo on only after RD_DELAY_NS of intervals (MRJ4A.advance)."""
         s, i = self._s, self._in
         if s.state in (_S.READY, _S.SERVO_ON) and not i.em2:
             self._fire(_E.EM2_OPEN)
         elif s.state is _S.FORCED_STOP and i.em2:
             self._fire(_E.EM2_CLOSE)
-        if s.state is _S.READY and i.son:
-            self._follow_feedback()  # servo-on locks the shaft where it is: droop 0
-            self._fire(_E.SERVO_ON)
-        elif s.state is _S.SERVO_ON and not i.son:
+        if s.state is _S.SERVO_ON and not i.son:
             self._fire(_E.SERVO_OFF)
+        elif s.state is _S.READY and not i.son:
+            s.son_wait_ns = 0  # READY with SON on: advance() counts the RD delay (_base_on)
+
+    def _base_on(self) -> None:
+        """The RD delay after SON has passed (advance() calls this): base circuit on, RD on."""
+        self._follow_feedback()  # servo-on locks the shaft where it is: droop 0
+        self._fire(_E.SERVO_ON)
 
     def _follow_feedback(self) -> None:
         """Servo off (or CR): the command follows the feedback and the droop is cleared."""

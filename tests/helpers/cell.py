@@ -37,6 +37,7 @@ PULSES_PER_REV = 10_000  # PA05 of every drive in the default cell
 RATIO = {"y": 50.0, "z": 80.0, "w": 30.0}
 PA10_PLS = 100  # MR-J4-A in-position range default (docs/hardware.md#mr-j4-a)
 PC43_REV = 3  # MR-J4-A error-excessive level default, revolutions (docs/hardware.md#mr-j4-a)
+RD_DELAY_MS = 100  # MR-J4-A: RD this long after SON (docs/hardware.md#mr-j4-a RD, R)
 ACCEL_MS = 100  # D8348 / D8358 / D8368 and 1PG BFM#15, set by the program's first scan
 DPLSY_HZ = 50_000  # D0 in palletizer.il: the run to the x rear limit
 ZERO_RETURN_HZ = 50_000  # D8346 / 1PG BFM#9

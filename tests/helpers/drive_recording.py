@@ -12,6 +12,14 @@ rules. Regenerate it only for a deliberate behaviour change, and say so in the c
 The scenarios cover every PA13 form and logic (and a filter digit that binds), stroke ends in
 both shaft senses, AL.35 and AL.52 with reset, EM2, servo off coasting, power off/on, blocked
 shafts, gear and parameter changes, uneven intervals, and restore() into a fresh drive.
+
+Regenerated (deliberate behaviour changes, issue 12): PC24 renamed PC43 and PA05 = 0 replaced
+by PA21 = 0001h (every row unchanged); then RD RD_DELAY_NS after SON with the pulses before it
+lost: a WAIT_RD interval after each servo-on a scenario moves from, and the lost count as a
+thirteenth column. Against the earlier recording every row is unchanged (the waits and the SON
+rows before them left aside, the new column too) except after a reset with SON held in
+"filter 500k", "AL.35 lines" and "alarms", where RD now comes 100 ms later and the pulses of
+that wait are lost.
 """
 
 from __future__ import annotations
@@ -22,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from cellspec.errors import PalletizerError
-from emulator.drive.mrj4a import MRJ4A, DriveParams
+from emulator.drive.mrj4a import MRJ4A, RD_DELAY_NS, DriveParams
 from emulator.signals import LineSignal
 
 PATH = Path(__file__).resolve().parents[1] / "emulator" / "drive" / "data" / "drive_recording.json"
@@ -55,6 +63,7 @@ def observe(d: MRJ4A) -> Row:
         d.warning,
         flags,
         d.monitor().command_pulse_frequency_kpps,
+        c["lost_command_pls"],
     ]
 
 
@@ -107,6 +116,9 @@ def replay(params: dict[str, Any], ops: list[Op]) -> list[Row]:
 
 # ---- the scenarios (generated once, seeded) ----------------------------------------------
 ON, ALL_CLOSED = 0b1111, 0b1111  # SON, LSP, LSN, EM2 (RES, CR open)
+# RD comes RD_DELAY_NS after SON (docs/drive.md): one idle interval of that length after a
+# servo-on the scenario means to move from (lines at rest OFF, as a new drive's).
+WAIT_RD: Op = ["a", RD_DELAY_NS, 0, 0, 0, 0]
 
 
 def _lines(rng: random.Random, form: int, top: int, direction: bool) -> Op:
@@ -165,7 +177,7 @@ def scenarios() -> list[dict[str, Any]]:
     forms = ((0x0001, 1), (0x0011, 1), (0x0000, 0), (0x0010, 0), (0x0002, 2), (0x0012, 2))
     for pa13, form in forms:
         for pa14 in (0, 1):
-            start = [["place", 3 * N - 2000], ["i", ON]]
+            start = [["place", 3 * N - 2000], ["i", ON], WAIT_RD]
             add(
                 f"pa13={pa13:04x} pa14={pa14}",
                 {"pa13": pa13, "pa05": 10000, "pa14": pa14},
@@ -175,13 +187,13 @@ def scenarios() -> list[dict[str, Any]]:
     add(
         "z-phase edges",
         {"pa13": 0x0001, "pa21": 0x0001, "pa06": 1, "pa07": 1, "kp_rad_s": 2000.0},
-        [["place", -2 * N - 3], ["i", ON], *_moves(rng, 1, 60, 3)],
+        [["place", -2 * N - 3], ["i", ON], WAIT_RD, *_moves(rng, 1, 60, 3)],
     )
     # the filter digit binds (500 kpps with a 4 Mpps input): AL.35 above 500 pulses per ms
     add(
         "filter 500k",
         {"pa13": 0x0201, "pa05": 10000, "max_input_pps": 4_000_000},
-        [["i", ON], *_events(rng, 1, 560, 60, [["i", ON | 0b10000], ["reset"]] * 3)],
+        [["i", ON], WAIT_RD, *_events(rng, 1, 560, 60, [["i", ON | 0b10000], ["reset"]] * 3)],
     )
     # the loop saturates (300 r/min) and reverses; fractional gear
     add(
@@ -194,7 +206,7 @@ def scenarios() -> list[dict[str, Any]]:
             "max_speed_rpm": 300.0,
             "pc43": 20,
         },
-        [["place", -5 * N + 100], ["i", ON]]
+        [["place", -5 * N + 100], ["i", ON], WAIT_RD]
         + [["a", MS, 150, 0, 0, 1]] * 30  # 85,714 enc per ms against 20,972: saturated
         + [["a", MS, 150, 0, 0, 0]] * 30  # reversed while saturated
         + [["a", MS, 0, 0, 0, 0]] * 10
@@ -203,9 +215,14 @@ def scenarios() -> list[dict[str, Any]]:
     # AL.35 counts the lines the form counts: PP only for pulse + sign, both for the others
     flood: list[Op] = [["a", MS, 10, 0, 900, 1], ["a", MS, 10, 0, 900, 0], ["reset"]]
     flood += [["i", ON | 0b10000]]
-    flood += [["i", ON], ["a", MS, 900, 0, 10, 0], ["reset"], ["a", MS, 0, 0, 0, 0], ["reset"]]
+    flood += [["i", ON], WAIT_RD, ["a", MS, 900, 0, 10, 0], ["reset"], ["a", MS, 0, 0, 0, 0]]
+    flood += [["reset"]]
     for pa13 in (0x0001, 0x0000, 0x0002):
-        add(f"AL.35 lines pa13={pa13:04x}", {"pa13": pa13, "pa05": 10000}, [["i", ON], *flood])
+        add(
+            f"AL.35 lines pa13={pa13:04x}",
+            {"pa13": pa13, "pa05": 10000},
+            [["i", ON], WAIT_RD, *flood],
+        )
     # stroke ends: LSP / LSN open and closed while moving (sign and trains, both senses)
     for pa13, form, pa14 in ((0x0001, 1, 0), (0x0001, 1, 1), (0x0000, 0, 0), (0x0002, 2, 1)):
         ends: list[Op] = [["i", 0b1101], ["i", ON], ["i", 0b1011], ["i", ON]]
@@ -213,7 +230,7 @@ def scenarios() -> list[dict[str, Any]]:
         add(
             f"stroke ends pa13={pa13:04x} pa14={pa14}",
             {"pa13": pa13, "pa05": 10000, "pa14": pa14},
-            [["i", ON], *_events(rng, form, 150, 55, ends)],
+            [["i", ON], WAIT_RD, *_events(rng, form, 150, 55, ends)],
         )
     # alarms: AL.35 (and a reset refused while still too fast), AL.52 (saturated and blocked)
     alarm_events: list[Op] = [
@@ -230,9 +247,9 @@ def scenarios() -> list[dict[str, Any]]:
     add(
         "alarms",
         {**sign, "pc43": 1, "max_speed_rpm": 100.0},
-        [["i", ON]]
+        [["i", ON], WAIT_RD]
         + [["a", MS, 250, 0, 0, 1], ["a", MS, 250, 0, 0, 1], ["reset"], ["a", MS, 0, 0, 0, 1]]
-        + [["reset"], ["i", ON]]
+        + [["reset"], ["i", ON], WAIT_RD]
         + [["a", MS, 200, 0, 0, 1]] * 60  # 100 r/min: the droop passes 1 rev, AL.52
         + [["i", ON | 0b10000], ["i", ON]]
         + _events(rng, 1, 200, 60, alarm_events),
@@ -253,7 +270,9 @@ def scenarios() -> list[dict[str, Any]]:
         ["on"],
         ["param", "PA05", 2000],
     ]
-    add("power", {**sign, "pc51": 40}, [["i", ON], *_events(rng, 1, 120, 90, power_events)])
+    add(
+        "power", {**sign, "pc51": 40}, [["i", ON], WAIT_RD, *_events(rng, 1, 120, 90, power_events)]
+    )
     # restore mid-move into a fresh drive, twice, and blocked while servo off
     pause: list[Op] = [["i", 0b1110], ["save"], ["a", MS, 0, 0, 0, 1], ["load"], ["block", 1]]
     add(
@@ -261,12 +280,14 @@ def scenarios() -> list[dict[str, Any]]:
         dict(sign),
         [
             ["i", ON],
+            WAIT_RD,
             *_moves(rng, 1, 25, 150),
             ["save"],
             ["load"],
             *_moves(rng, 1, 25, 150),
             *pause,
             ["i", ON],
+            WAIT_RD,
             *_moves(rng, 1, 20, 150),
             ["block", 0],
             ["save"],

@@ -20,6 +20,7 @@ from tests.helpers.cell import (
     PC43_REV,
     PULSES_PER_REV,
     QUICK,
+    RD_DELAY_MS,
     alarm_code,
     command,
     current_values,
@@ -120,6 +121,7 @@ def test_al35_when_a_move_outruns_max_input_pps() -> None:
 
 def test_al35_during_homing_when_the_limit_is_below_the_dplsy_speed() -> None:
     cell = make_cell(QUICK, "[drives.x]\nmax_input_pps = 40000\n")
+    run(cell, lambda c: flag(c, "st_servo_ready"), 200)  # AL.35 is checked with RD on only
     command(cell, "cmd_home")  # DPLSY at 50 kHz: 50 pulses per 1 ms interval > 40
     seen_after = run(cell, lambda c: flag(c, "st_alarm"), 100)
     assert seen_after <= 4
@@ -161,7 +163,8 @@ def test_estop_stops_the_pulses_and_the_servos_and_reset_clears_it() -> None:
     res = reset(cell)
     assert any(res) and alarm_code(cell) == 0 and not flag(cell, "st_estop")
     cell.step(2)
-    assert mem.y[Y_SERVO_ON] and flag(cell, "st_servo_ready")
+    assert mem.y[Y_SERVO_ON] and not flag(cell, "st_servo_ready")  # RD comes after SON's delay
+    assert run(cell, lambda c: flag(c, "st_servo_ready"), RD_DELAY_MS + 1) < RD_DELAY_MS + 1
     assert all(d.state is DriveState.SERVO_ON for d in cell.drives.values())
 
 
@@ -175,6 +178,8 @@ def test_software_estop_drops_servo_on_until_reset() -> None:
     res = reset(cell)
     assert any(res) and alarm_code(cell) == 0
     cell.step(2)
+    assert cell.memory.y[Y_SERVO_ON] and not flag(cell, "st_servo_ready")
+    assert run(cell, lambda c: flag(c, "st_servo_ready"), RD_DELAY_MS + 1) < RD_DELAY_MS + 1
     assert all(d.state is DriveState.SERVO_ON for d in cell.drives.values())
 
 

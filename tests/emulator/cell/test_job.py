@@ -77,6 +77,13 @@ def job_run() -> JobRun:
     return drive_job()
 
 
+def test_no_command_pulse_is_lost_during_the_job(job_run: JobRun) -> None:
+    # RD stays on from homing to the last release: a pulse sent with RD off would count here
+    start = homed_cell()
+    for a in AXES:
+        assert job_run.cell.drives[a].lost_command_pls == start.drives[a].lost_command_pls, a
+
+
 def test_every_box_is_placed_and_counted(job_run: JobRun) -> None:
     cell = job_run.cell
     assert len(cell.placements) == 27

@@ -18,6 +18,7 @@ from emulator.drive import params as mrj4a_params
 from emulator.drive import state as mrj4a_state
 from emulator.drive.mrj4a import MRJ4A, DriveParams, DriveState
 from emulator.signals import LineSignal
+from tests.helpers.drive import servo_on
 
 N = 4_194_304  # encoder pulses per revolution
 MS = 1_000_000  # ns
@@ -69,7 +70,7 @@ def test_place_shaft_with_the_servo_off_then_servo_on_holds_there() -> None:
     assert d.command_position_enc == 5 * N + 7 and d.droop_enc == 0
     m = d.monitor()
     assert m.cumulative_feedback_pls == 0 and m.position_within_rev_pls == 7
-    d.set_inputs(son=True)
+    servo_on(d)  # RD after the RD delay: the shaft stays put meanwhile
     d.advance(MS, LineSignal(), FWD)  # nothing sent: the shaft stays put, no jump
     assert d.position_enc == 5 * N + 7 and d.inp
     d.advance(MS, LineSignal(10, False), FWD)  # 10 × 419.4304 = 4194.304 → 4194 whole enc
@@ -77,8 +78,7 @@ def test_place_shaft_with_the_servo_off_then_servo_on_holds_there() -> None:
 
 
 def test_place_shaft_refused_with_the_servo_on_and_nothing_moves() -> None:
-    d = MRJ4A(DriveParams(pa13=0x0001, pa05=10000))
-    d.set_inputs(son=True)
+    d = servo_on(MRJ4A(DriveParams(pa13=0x0001, pa05=10000)))
     d.advance(MS, LineSignal(100, False), FWD)
     before = d.snapshot()
     with pytest.raises(StateError, match="place_shaft: the servo is on"):
@@ -90,8 +90,7 @@ def test_position_continuous_enc_is_the_unrounded_loop_position() -> None:
     # 100 pulses in 1 ms: the command moves floor(100 × 419.4304) = 41,943 enc at
     # v = 41,943,000 enc/s; from rest the droop is e(t) = v/Kp·(1 − e^(−Kp·t)), so the shaft
     # stands at v·t − e(t) after t = 1 ms (well below the speed limit).
-    d = MRJ4A(DriveParams(pa13=0x0001, pa05=10000))
-    d.set_inputs(son=True)
+    d = servo_on(MRJ4A(DriveParams(pa13=0x0001, pa05=10000)))
     d.advance(MS, LineSignal(100, False), FWD)
     v, t = 41_943 / 1e-3, 1e-3
     expected = v * t - v / KP * (1.0 - math.exp(-KP * t))  # ≈ 766.2 enc

@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from emulator.drive.mrj4a import MRJ4A, DriveParams, DriveState
 from emulator.signals import LineSignal
 from tests.emulator.drive.test_mrj4a import FWD, MS, REV, N, make, run  # the same set-up
+from tests.helpers.drive import wait_rd
 
 IDLE = LineSignal()
 
@@ -34,6 +35,7 @@ def test_op_sees_a_z_phase_passed_and_left_again_within_one_interval(rev: int) -
     d = MRJ4A(DriveParams(pa13=0x0001, pa05=10000))
     d.place_shaft(z + 950)
     d.set_inputs(son=True)
+    wait_rd(d)
     d.advance(MS, LineSignal(100, False), REV)
     assert not d.op and z + 150 < d.position_enc < z + 220  # ≈ S − 766
     d.advance(MS, LineSignal(200, False), FWD)
@@ -71,6 +73,7 @@ def test_at_rest_repeats_change_nothing_and_writes_drop_the_cache() -> None:
     assert (d.op, d.inp, d.alm, d.rd) == (False, False, True, False)
     d.place_shaft(3 * N)  # servo off: the shaft moved onto a Z-phase
     d.set_inputs(son=True)
+    wait_rd(d)
     d.advance(MS, IDLE, FWD)
     assert d.outputs() == (True, True, True, True)
     d.set_blocked(True)  # locked at rest: the same outputs, and still exact after
@@ -85,10 +88,10 @@ def test_restore_drops_the_cache() -> None:
     d.set_inputs(son=False)
     off = d.snapshot()  # servo off at 0
     d.set_inputs(son=True)
-    run(d, 10)
+    wait_rd(d)
     assert d.outputs()[3] is True
     d.restore(off)
-    assert d.outputs() == (False, False, True, False)
+    assert d.outputs() == (True, False, True, False)  # servo off, resting on the Z-phase at 0
 
 
 OPS = st.lists(

@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 
 from emulator.drive.mrj4a import MRJ4A, DriveParams
 from emulator.signals import LineSignal
+from tests.helpers.drive import servo_on
 
 MS = 1_000_000
 PULSE_SIGN = [
@@ -55,9 +56,8 @@ MATRIX = [
 
 
 def _drive(pa13: int) -> MRJ4A:
-    d = MRJ4A(DriveParams(pa13=pa13, pa05=10000))
-    d.set_inputs(son=True)
-    return d
+    """A drive with RD on (the wait counts nothing: the lines rest at their initial OFF)."""
+    return servo_on(MRJ4A(DriveParams(pa13=pa13, pa05=10000)))
 
 
 @pytest.mark.parametrize(("pa13", "script", "expected"), MATRIX)

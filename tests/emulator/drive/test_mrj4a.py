@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from cellspec.errors import DeviceError, ParameterError, StateError
 from emulator.drive.mrj4a import MRJ4A, DriveParams, DriveState
 from emulator.signals import LineSignal
+from tests.helpers.drive import servo_on, wait_rd
 
 N = 4_194_304  # encoder pulses per revolution
 MS = 1_000_000  # ns
@@ -25,10 +26,9 @@ IDLE = LineSignal()
 
 
 def make(**kw: int | float) -> MRJ4A:
+    """A drive with the servo on and RD reached (RD_DELAY_NS of idle intervals after SON)."""
     params = {"pa13": 0x0001, "pa05": 10000, **kw}
-    d = MRJ4A(DriveParams(**params))  # type: ignore[arg-type]
-    d.set_inputs(son=True)
-    return d
+    return servo_on(MRJ4A(DriveParams(**params)))  # type: ignore[arg-type]
 
 
 def run(d: MRJ4A, ms: int, pulses: int = 0, sign: LineSignal = FWD) -> None:
@@ -173,7 +173,8 @@ def test_al35_reset_only_once_the_input_is_slow_again() -> None:
     assert d.reset() is False and d.alarm == 0x35
     d.advance(MS, IDLE, FWD)
     assert d.reset() is True
-    assert d.alarm is None and d.alm and d.rd  # SON still on: servo back on
+    assert d.alarm is None and d.alm and not d.rd  # SON still on: RD after the RD delay
+    assert wait_rd(d) == 100
 
 
 def test_al52_when_the_command_outruns_the_motor() -> None:
@@ -187,7 +188,7 @@ def test_al52_when_the_command_outruns_the_motor() -> None:
     assert d.alarm == 0x52 and not d.alm and not d.rd and d.state is DriveState.ALARM
     run(d, 200, 200)
     assert d.zsp and d.droop_enc == 0  # stopped, droop cleared with the servo off
-    assert d.reset() is True and d.rd
+    assert d.reset() is True and wait_rd(d) == 100
 
 
 def test_al52_with_a_blocked_motor_at_exactly_three_revolutions() -> None:
@@ -206,7 +207,8 @@ def test_res_input_rising_edge_resets() -> None:
     assert d.alarm == 0x52
     d.set_blocked(False)
     d.set_inputs(son=True, res=True)
-    assert d.alarm is None and d.rd
+    assert d.alarm is None and not d.rd  # READY: RD follows after the RD delay
+    assert wait_rd(d) == 100
     d.set_inputs(son=True, res=True)  # held: no new edge, no error
     with pytest.raises(StateError, match="no alarm"):
         d.reset()
@@ -255,7 +257,8 @@ def test_em2_forced_stop_decelerates_per_pc51() -> None:
     assert rev_s**2 / 2000.0 == pytest.approx(0.05, rel=1e-5)
     assert d.monitor().cumulative_command_pls == 100_000  # pulses during forced stop ignored
     d.set_inputs(son=True, em2=True)
-    assert d.rd and d.droop_enc == 0
+    assert d.state is DriveState.READY and d.droop_enc == 0
+    assert wait_rd(d) == 100 and d.droop_enc == 0
 
 
 # ---- parameters and state machine -------------------------------------------------------------
@@ -287,7 +290,7 @@ def test_parameters_only_with_the_servo_off() -> None:
     d.set_parameter("PA13", 0x0001)
     d.set_parameter("pa10", 50)
     assert d.params.pa13 == 1 and d.params.pa10 == 50
-    d.set_inputs(son=True)
+    servo_on(d)
     with pytest.raises(StateError, match="servo off"):
         d.set_parameter("PA10", 10)
     with pytest.raises(ParameterError, match="PA13=0x0005"):
@@ -305,8 +308,9 @@ def test_state_machine_power_cycle_keeps_the_shaft() -> None:
         d.power_off()
     with pytest.raises(StateError):
         d.set_parameter("PA10", 5)
-    d.power_on()  # SON is still on at the terminal
-    assert d.rd and d.position_enc == N and d.monitor().cumulative_feedback_pls == 0
+    d.power_on()  # SON is still on at the terminal: RD after the RD delay
+    assert wait_rd(d) == 100
+    assert d.position_enc == N and d.monitor().cumulative_feedback_pls == 0
     assert d.monitor().cumulative_command_pls == 0
 
 

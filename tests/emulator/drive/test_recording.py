@@ -30,6 +30,7 @@ def test_the_recording_covers_what_it_claims() -> None:
     ops = {op[0] for s in SCENARIOS for op in s["ops"]}
     assert ops == {"a", "i", "off", "on", "reset", "block", "place", "param", "save", "load"}
     assert any(row[10] >> 3 & 1 for row in rows)  # OP seen
+    assert any(row[12] for row in rows)  # command pulses lost with RD off (before RD, alarm)
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS, ids=[s["name"] for s in SCENARIOS])
