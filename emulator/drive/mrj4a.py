@@ -32,11 +32,15 @@ from emulator.drive.params import (
     GEAR_RATIO_MAX,
     GEAR_RATIO_MIN,
     GEAR_TERM_MAX,
+    PA21_INITIAL,
+    RD_DELAY_NS,
+    RENAMED,
     VALIDATORS,
     WARN_FORCED_STOP,
     WARN_STROKE_END,
     Z_PHASE_WIDTH_ENC,
     DriveParams,
+    pa21_selects_pa05,
 )
 from emulator.drive.state import (
     TRANSITIONS,
@@ -61,7 +65,11 @@ __all__ = [
     "GEAR_RATIO_MIN",
     "GEAR_TERM_MAX",
     "MRJ4A",
+    "PA21_INITIAL",
+    "RD_DELAY_NS",
+    "RENAMED",
     "TRANSITIONS",
+    "VALIDATORS",
     "WARN_FORCED_STOP",
     "WARN_STROKE_END",
     "Z_PHASE_WIDTH_ENC",
@@ -72,12 +80,14 @@ __all__ = [
     "DriveParams",
     "DriveState",
     "decode_lines",
+    "pa21_selects_pa05",
 ]
 
 # DriveState members as module constants: an Enum member lookup through the class costs
 # ~0.1 us in Python 3.11, and advance() and the outputs test the state every scan.
 _SERVO_ON = DriveState.SERVO_ON
 _OFF = DriveState.OFF
+_READY = DriveState.READY
 _REST_SNAP_ENC = 1e-3  # droop this small at zero command speed is settled (numerical only)
 
 
@@ -105,7 +115,7 @@ class MRJ4A(DriveStateMachine):
         self._decel = self._wmax / (p.pc51 / 1000.0) if p.pc51 else math.inf
         self._limit_pps = min(pa13_filter_pps(p.pa13), p.max_input_pps)
         self._decode = line_decoder(p.pa13)
-        self._alarm_enc = p.pc24 * ENCODER_PULSES_PER_REV
+        self._alarm_enc = p.pc43 * ENCODER_PULSES_PER_REV
         self._inp_limit = p.pa10 * self._cmx  # INP: |droop| × CDV ≤ PA10 × CMX
         self._dt_ns: int | None = None  # no interval cached: the next advance() computes it
         self._t = 0.0
@@ -130,6 +140,8 @@ class MRJ4A(DriveStateMachine):
         """Set one PA/PC parameter (servo off only): StateError otherwise, ParameterError for
         a value outside its range; nothing changes on error."""
         key = name.upper()
+        if key in RENAMED:
+            raise ParameterError(f"{self._tag()}{name}: use {RENAMED[key][0]}: {RENAMED[key][1]}")
         if key not in VALIDATORS:
             raise ParameterError(
                 f"{self._tag()}{name}: no such parameter ({', '.join(VALIDATORS)})"
@@ -185,7 +197,7 @@ class MRJ4A(DriveStateMachine):
             net = self._command_count(pp, np)
             p0 = s.position_f
         if s.state is not _SERVO_ON:
-            self._coast(p0)
+            self._coast(p0, dt_ns)
             return
         # Servo on: accept the command pulses (exact: the gear's remainder stays in cmd_num).
         s.last_net_pls = net
@@ -235,20 +247,27 @@ class MRJ4A(DriveStateMachine):
         s.over_frequency = pulses * 1_000_000_000 > self._limit_dt
         if s.over_frequency and s.state is _SERVO_ON:
             self._raise_alarm(AL_COMMAND_FREQUENCY)
+        if s.state is not _SERVO_ON and s.state is not _OFF:
+            s.lost_command_pls += fwd + rev  # RD off: the drive does not follow them (HW RD)
         if not i.lsp:
             fwd = 0
         if not i.lsn:
             rev = 0
         return fwd - rev
 
-    def _coast(self, p0: float) -> None:
-        """The rest of advance() with the servo off: coast to a stop, the command follows."""
+    def _coast(self, p0: float, dt_ns: int) -> None:
+        """The rest of advance() with the servo off: coast to a stop, the command follows;
+        READY with SON on counts the RD delay and turns the servo on at its end (HW RD, R)."""
         s = self._s
         s.last_net_pls = 0
         p1 = coast(s, self._t, p0, self._decel)
         self._follow_feedback()  # (which drops _out)
         lo, hi = (p0, p1) if p0 <= p1 else (p1, p0)
         s.op = s.state is not _OFF and z_window_hit(lo, hi)
+        if s.state is _READY and self._in.son:
+            s.son_wait_ns += dt_ns
+            if s.son_wait_ns >= RD_DELAY_NS:
+                self._base_on()
 
     # ---- outputs -----------------------------------------------------------------------
     def outputs(self) -> tuple[bool, bool, bool, bool]:
@@ -290,7 +309,15 @@ class MRJ4A(DriveStateMachine):
 
     @property
     def rd(self) -> bool:
+        """Ready: servo on, RD_DELAY_NS after SON (HW RD, R)."""
         return self._s.state is _SERVO_ON
+
+    @property
+    def lost_command_pls(self) -> int:
+        """Command pulses that arrived while the drive was powered with RD off (before RD
+        after SON, servo off, alarm, forced stop): not followed, counted since the drive was
+        built (snapshot core `lost_command_pls`)."""
+        return self._s.lost_command_pls
 
     @property
     def inp(self) -> bool:

@@ -1,7 +1,7 @@
 """Faults at cell level: a blocked axis (AL.52), a too-fast command input (AL.35), the
 emergency stop; each must reach the PLC as the register contract says and stop the motion.
 
-Expected values: MR-J4-A AL.52 at a droop beyond PC24 = 3 revolutions (30,000 command pulses
+Expected values: MR-J4-A AL.52 at a droop beyond PC43 = 3 revolutions (30,000 command pulses
 at PA05 = 10000), AL.35 once the line frequency exceeds max_input_pps, the contract's alarm
 bits (0-3 drive x, y, z, w; 5 not homed; 6 emergency stop), the program's decel time (100 ms).
 """
@@ -17,9 +17,10 @@ from tests.helpers.cell import (
     AXES,
     CLEAR_PULSE_MS,
     PA10_PLS,
-    PC24_REV,
+    PC43_REV,
     PULSES_PER_REV,
     QUICK,
+    RD_DELAY_MS,
     alarm_code,
     command,
     current_values,
@@ -77,7 +78,7 @@ def test_blocked_axis_raises_al52_stops_and_needs_homing(axis: str) -> None:
     # The drive alarms when the command is 3 rev ahead of the locked shaft; the PLC sees ALM
     # at the next input refresh, while at most one more scan of pulses (50 at 50 kHz) went out.
     ahead = positions(cell)[k] - blocked_at
-    limit = PC24_REV * PULSES_PER_REV
+    limit = PC43_REV * PULSES_PER_REV
     assert limit - HOMING_OFFSET_PLS < ahead <= limit + 50 + HOMING_OFFSET_PLS
     assert not flag(cell, "st_homed")  # a drive alarm loses the reference
     assert not flag(cell, "st_moving")
@@ -120,6 +121,7 @@ def test_al35_when_a_move_outruns_max_input_pps() -> None:
 
 def test_al35_during_homing_when_the_limit_is_below_the_dplsy_speed() -> None:
     cell = make_cell(QUICK, "[drives.x]\nmax_input_pps = 40000\n")
+    run(cell, lambda c: flag(c, "st_servo_ready"), 200)  # AL.35 is checked with RD on only
     command(cell, "cmd_home")  # DPLSY at 50 kHz: 50 pulses per 1 ms interval > 40
     seen_after = run(cell, lambda c: flag(c, "st_alarm"), 100)
     assert seen_after <= 4
@@ -161,7 +163,8 @@ def test_estop_stops_the_pulses_and_the_servos_and_reset_clears_it() -> None:
     res = reset(cell)
     assert any(res) and alarm_code(cell) == 0 and not flag(cell, "st_estop")
     cell.step(2)
-    assert mem.y[Y_SERVO_ON] and flag(cell, "st_servo_ready")
+    assert mem.y[Y_SERVO_ON] and not flag(cell, "st_servo_ready")  # RD comes after SON's delay
+    assert run(cell, lambda c: flag(c, "st_servo_ready"), RD_DELAY_MS + 1) < RD_DELAY_MS + 1
     assert all(d.state is DriveState.SERVO_ON for d in cell.drives.values())
 
 
@@ -175,6 +178,8 @@ def test_software_estop_drops_servo_on_until_reset() -> None:
     res = reset(cell)
     assert any(res) and alarm_code(cell) == 0
     cell.step(2)
+    assert cell.memory.y[Y_SERVO_ON] and not flag(cell, "st_servo_ready")
+    assert run(cell, lambda c: flag(c, "st_servo_ready"), RD_DELAY_MS + 1) < RD_DELAY_MS + 1
     assert all(d.state is DriveState.SERVO_ON for d in cell.drives.values())
 
 
