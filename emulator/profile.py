@@ -242,14 +242,21 @@ class PulseProfile:
     def change_speed(self, speed_hz: int, ramp: Ramp | None) -> None:
         """From the present state, ramp to `speed_hz` (accel or decel slope) and hold it.
 
-        ramp None: step to `speed_hz` at once (PLSV without M8338); the pending fraction of a
-        pulse is kept, so the count stays exact across the change.
+        ramp None: step to `speed_hz` at once (PLSV without M8338, PLSY); the pending fraction
+        of a pulse is kept, so the count stays exact across the change, and a finite move (a
+        PLSY with a pulse count) keeps its end: the count taken at its start.
         """
         if not self.busy:
             raise StateError("change of speed on a stopped pulse generator")
         plan = self._rebase()
         if ramp is None:
             plan.ramp_to(Fraction(speed_hz, NS_PER_S), None)
+            if self.end_den:  # finite (PLSY with a count): on to the same last pulse
+                _, a, _, _, k = self.segments[-1]
+                plan.cruise(Fraction(a, k) - self.done_pls - plan.x)
+                plan.finish()
+                self._load(plan)
+                return
         else:
             target = Fraction(min(speed_hz, ramp.max_hz), NS_PER_S)
             plan.ramp_to(target, ramp.accel_slope() if target > plan.v else ramp.decel_slope())

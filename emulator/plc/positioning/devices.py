@@ -11,7 +11,6 @@ Y000's block is D8340-D8349 / M8340-M8349; Y001 is +10, Y002 +20.
 from __future__ import annotations
 
 from cellspec.devices import s32_to_words, to_s16
-from cellspec.errors import ParameterError
 from cellspec.hardware import FX3U_FREQ_MAX_HZ, FX3U_FREQ_MIN_HZ, FX3U_POSITION_LIMIT_PLS
 from emulator.plc.devices import DeviceMemory
 from emulator.profile import Ramp
@@ -96,6 +95,12 @@ PLSV_MAX_SPEED_HZ = (
     FX3U_FREQ_MAX_HZ  # R: PLSV |speed| 1..100,000 Hz, 0 = stop; beyond: abnormal end
 )
 MAX_TARGET_PLS = FX3U_POSITION_LIMIT_PLS  # DRVI amount / DRVA target
+# Ramp ranges (docs/hardware.md#positioning-instructions, R moderate): D8348/D8349 50-5000 ms,
+# bias at most a tenth of the maximum speed. Outside, the value is clamped into the range (R,
+# the choice here): 0 ms does not give an instant step. A negative bias is an abnormal end.
+RAMP_TIME_MIN_MS = 50
+RAMP_TIME_MAX_MS = 5000
+BIAS_MAX_FRACTION = 10  # bias <= max speed // 10
 
 
 def d_block(channel: int) -> int:
@@ -109,18 +114,22 @@ def m_block(channel: int) -> int:
 
 
 def read_ramp(memory: DeviceMemory, channel: int) -> Ramp | None:
-    """The channel's bias, max speed and accel/decel times as a `Ramp`; None when a value is
-    out of range (the instruction then ends abnormally, M8329)."""
+    """The channel's bias, max speed and accel/decel times as a `Ramp`, the times and the bias
+    clamped into their ranges (RAMP_TIME_MIN_MS..RAMP_TIME_MAX_MS, bias <= max // 10); None
+    when the max speed is out of range or the bias negative (the instruction then ends
+    abnormally, M8329)."""
     d = d_block(channel)
     max_hz = memory.get_s32("D", d + D_MAX)
-    if not MIN_FREQ_HZ <= max_hz <= MAX_FREQ_HZ:
+    bias_hz = to_s16(memory.d[d + D_BIAS])
+    if not MIN_FREQ_HZ <= max_hz <= MAX_FREQ_HZ or bias_hz < 0:
         return None
-    try:
-        return Ramp(
-            bias_hz=to_s16(memory.d[d + D_BIAS]),
-            max_hz=max_hz,
-            accel_time_ms=to_s16(memory.d[d + D_ACCEL]),
-            decel_time_ms=to_s16(memory.d[d + D_DECEL]),
-        )
-    except ParameterError:
-        return None
+    return Ramp(
+        bias_hz=min(bias_hz, max_hz // BIAS_MAX_FRACTION),
+        max_hz=max_hz,
+        accel_time_ms=_ramp_time(memory.d[d + D_ACCEL]),
+        decel_time_ms=_ramp_time(memory.d[d + D_DECEL]),
+    )
+
+
+def _ramp_time(word: int) -> int:
+    return min(max(to_s16(word), RAMP_TIME_MIN_MS), RAMP_TIME_MAX_MS)

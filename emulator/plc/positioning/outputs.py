@@ -54,8 +54,8 @@ from emulator.plc.positioning.state import (
     Job,
     KeyState,
     Outcome,
-    channel_restore,
     channel_snapshot,
+    channels_restore,
 )
 from emulator.plc.positioning.variable_speed import (
     VariableSpeed,
@@ -104,7 +104,11 @@ class PulseOutputs:
         self._d = memory.d
         self._channels = [Channel() for _ in range(CHANNELS)]
         self._keys: dict[int, KeyState] = {}
-        self._any_in_use = False
+        self._any_pulsing = False
+        # Channels (bit n = Y00n) an instruction started in this scan, for the cell's sign
+        # lines: their first interval's pulses left before END, while the sign output still
+        # showed the previous scan's image (docs/positioning.md "When pulses start").
+        self.started = 0
         self._clear = ClearSignals(memory.y)
 
     # ---- power ----
@@ -121,7 +125,8 @@ class PulseOutputs:
         """Everything stops; the current values (general special D) are lost."""
         self._channels = [Channel() for _ in range(CHANNELS)]
         self._keys.clear()
-        self._any_in_use = False
+        self._any_pulsing = False
+        self.started = 0
         self._clear = ClearSignals(self._memory.y)
         d, m = self._d, self._m
         for db, mb in zip(_D_BASES, _M_BASES, strict=True):
@@ -144,13 +149,14 @@ class PulseOutputs:
         ch = self._channels[n]
         if not energized:
             rec.abnormal = False
-            if was and ch.owner == key and ch.outcome is _RUNNING:
+            if was and ch.owner == key:
                 self._release(n, ch)
             return NO_RESULT
         if not was:
             rec.abnormal = False
-            # A busy channel refuses the start; the edge is consumed (R: a fresh rising edge
-            # after the channel is free is needed).
+            # A channel in use (pulsing, or held by a finished instruction whose contact is
+            # still ON) refuses the start; the edge is consumed (R: a fresh rising edge after
+            # the channel is free is needed; docs/hardware.md#positioning-instructions).
             if not ch.in_use:
                 self._start(key, request, ch, rec)
         if rec.abnormal:
@@ -194,6 +200,7 @@ class PulseOutputs:
                 rec.abnormal = True
                 return
             self._claim(n, ch, key, _PLSY_JOB, None, forward=True, reports=False)
+            ch.variable_speed = VariableSpeed(target_hz=req.frequency_hz)  # followed (R)
             if req.pulses == 0:  # run until stopped (R; the paper relies on it)
                 ch.profile.start_run(req.frequency_hz, None)
             else:
@@ -230,7 +237,17 @@ class PulseOutputs:
         ch.profile.start_move(abs(distance), req.frequency_hz, ramp)
 
     def _steer(self, n: int, ch: Channel, vs: VariableSpeed, speed_hz: int) -> None:
-        """A new PLSV speed operand while running: taken at the next `advance`."""
+        """A new PLSV speed or PLSY frequency operand while running: taken at the next
+        `advance` (PLSY: at once, no ramp, its pulse count as taken at the start; R)."""
+        if ch.job is _PLSY_JOB:
+            if not PLSY_MIN_FREQ_HZ <= speed_hz <= MAX_FREQ_HZ:  # R: stop at once, M8329
+                ch.outcome = _ABNORMAL_END
+                ch.profile.stop_now()
+                self._update_flags(n, ch)
+                return
+            vs.target_hz = speed_hz
+            ch.profile.change_speed(speed_hz, None)
+            return
         if abs(speed_hz) > PLSV_MAX_SPEED_HZ:  # R: stop (decelerating if ramped), M8329
             ch.outcome = _ABNORMAL_END
             ch.profile.decelerate_stop(ch.ramp)
@@ -257,24 +274,30 @@ class PulseOutputs:
         ch.ramp = ramp
         ch.zero_return = None
         ch.variable_speed = None
+        self.started |= 1 << n
         self._update_flags(n, ch)
 
     def _release(self, n: int, ch: Channel) -> None:
-        """Drive contact OFF: decelerate to a stop (PLSY, PLSV without M8338: stop at once)."""
-        ch.outcome = Outcome.RELEASED
-        ch.zero_return = None
-        ch.profile.decelerate_stop(ch.ramp)
+        """The owner's drive contact OFF: the output is free again (R); a running instruction
+        decelerates to a stop (PLSY, PLSV without M8338: stops at once)."""
+        ch.owner = None
+        if ch.outcome is _RUNNING:
+            ch.outcome = Outcome.RELEASED
+            ch.zero_return = None
+            ch.profile.decelerate_stop(ch.ramp)
         self._update_flags(n, ch)
 
     # ---- the cell's side ----
     def advance(self, dt_ns: int) -> tuple[LineSignal, LineSignal, LineSignal]:
-        """Pulses on Y000, Y001, Y002 over the next `dt_ns` (a pulse line rests OFF)."""
+        """Pulses on Y000, Y001, Y002 over the next `dt_ns` (a pulse line rests OFF). Clears
+        `started`: read it first."""
+        self.started = 0
         if self._clear.active:
             self._clear.count_down(dt_ns)
-        if not self._any_in_use:
+        if not self._any_pulsing:
             return _IDLE3
         c0, c1, c2 = self._channels
-        # (in_use spelled out: this runs 1000 times per simulated second)
+        # (pulsing spelled out: this runs 1000 times per simulated second)
         out = (
             self._advance_channel(0, c0, dt_ns)
             if c0.outcome is _RUNNING or c0.profile.busy
@@ -351,12 +374,13 @@ class PulseOutputs:
             ch.outcome = _ABNORMAL_END
 
     def _update_flags(self, n: int, ch: Channel) -> None:
-        """M8340/M8348 from the channel's state, after it changed."""
+        """M8340 (pulsing) and M8348 (in use, also held after the end; not for PLSY) from the
+        channel's state, after it changed."""
         mb = _M_BASES[n]
-        busy = ch.in_use
-        self._memory.m[mb + M_BUSY] = busy
-        self._memory.m[mb + M_ACTIVE] = busy and ch.job is not _PLSY_JOB
-        self._any_in_use = any(c.in_use for c in self._channels)
+        m = self._memory.m
+        m[mb + M_BUSY] = ch.pulsing
+        m[mb + M_ACTIVE] = ch.in_use and ch.job is not _PLSY_JOB
+        self._any_pulsing = any(c.pulsing for c in self._channels)
 
     # ---- observation ----
     def current_value(self, n: int) -> int:
@@ -375,15 +399,10 @@ class PulseOutputs:
         }
 
     def restore(self, snap: dict[str, Any]) -> None:
-        try:
-            channels = [channel_restore(c) for c in snap["channels"]]
-            keys = {int(k): KeyState(bool(e), bool(a)) for k, e, a in snap["keys"]}
-        except (KeyError, TypeError, ValueError) as exc:
-            raise StateError(f"positioning snapshot is malformed: {exc!r}") from exc
-        if len(channels) != CHANNELS:
-            raise StateError(f"positioning snapshot has {len(channels)} channels, not {CHANNELS}")
+        channels, keys = channels_restore(snap)
         self._channels = channels
         self._keys = keys
         clear_ns = [int(v) for v in snap.get("clear_ns", [0] * CHANNELS)]
         self._clear = ClearSignals(self._memory.y, clear_ns)
-        self._any_in_use = any(c.in_use for c in channels)
+        self._any_pulsing = any(c.pulsing for c in channels)
+        self.started = 0

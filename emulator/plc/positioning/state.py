@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
+from cellspec.errors import StateError
 from emulator.plc.ports import PositioningResult
 from emulator.plc.positioning.devices import CHANNELS, CLEAR_PULSE_NS, CLEAR_Y_BASE
 from emulator.plc.positioning.variable_speed import VariableSpeed
@@ -37,7 +38,12 @@ class Outcome(Enum):
 
 @dataclass(slots=True)
 class Channel:
-    """One output's state. `forward` is the present direction (True = current value up)."""
+    """One output's state. `forward` is the present direction (True = current value up).
+
+    `owner` is the key of the instruction holding the output: from its start until its drive
+    contact goes OFF, also after it finished (docs/hardware.md#positioning-instructions,
+    output occupancy). `variable_speed` is PLSV's steering, and for PLSY the frequency it
+    runs at (PLSY follows its operand too)."""
 
     profile: PulseProfile = field(default_factory=PulseProfile)
     owner: int | None = None
@@ -50,8 +56,14 @@ class Channel:
     variable_speed: VariableSpeed | None = None
 
     @property
-    def in_use(self) -> bool:
+    def pulsing(self) -> bool:
+        """M8340: from the start until the pulses stop."""
         return self.outcome is Outcome.RUNNING or self.profile.busy
+
+    @property
+    def in_use(self) -> bool:
+        """Pulsing, or held by a finished instruction whose contact is still ON: no start."""
+        return self.owner is not None or self.profile.busy
 
 
 NO_RESULT = PositioningResult()
@@ -135,3 +147,19 @@ def channel_restore(s: dict[str, Any]) -> Channel:
         else ZeroReturn.from_snapshot(s["zero_return"]),
         variable_speed=None if vs is None else VariableSpeed.from_snapshot(vs),
     )
+
+
+def channels_restore(snap: dict[str, Any]) -> tuple[list[Channel], dict[int, KeyState]]:
+    """The channels and the instructions' states of a `PulseOutputs.snapshot()`; raises
+    StateError naming what does not fit."""
+    try:
+        channels = [channel_restore(c) for c in snap["channels"]]
+        keys = {int(k): KeyState(bool(e), bool(a)) for k, e, a in snap["keys"]}
+    except (KeyError, TypeError, ValueError) as exc:
+        raise StateError(f"positioning snapshot is malformed: {exc!r}") from exc
+    if len(channels) != CHANNELS:
+        raise StateError(f"positioning snapshot has {len(channels)} channels, not {CHANNELS}")
+    for c in channels:  # (snapshots taken before a finished output was held by its owner)
+        if c.owner is not None and not (c.owner in keys and keys[c.owner].energized):
+            c.owner = None
+    return channels, keys

@@ -81,7 +81,9 @@ def _home(mem: DeviceMemory, po: PulseOutputs, axis: Axis, scans: int) -> Positi
 def _assert_homed(mem: DeviceMemory, po: PulseOutputs, axis: Axis, mark: int) -> None:
     assert mark - 1 <= axis.position <= mark  # stop within one scan of the zero edge
     assert po.current_value(0) == 0 and mem.get_s32("D", 8340) == 0
-    assert mem.m[8340] == 0 and mem.m[8348] == 0
+    assert mem.m[8340] == 0 and mem.m[8348] == 1  # held while the drive contact is ON
+    po.execute(1, REQ, False)
+    assert mem.m[8348] == 0
 
 
 def test_case_a_in_front_of_the_dog() -> None:

@@ -55,11 +55,12 @@ def test_ddrvi_trapezoid_exact_count_time_and_flags() -> None:
     assert sum(counts) == 20_000 and counts[-1] > 0
     assert sum(counts[:50]) == 1250 and sum(counts[:100]) == 3750
     assert mem.get_s32("D", 8350) == 20_000  # Y001's current value D8351,D8350
-    assert mem.m[8350] == 0 and mem.m[8358] == 0
+    assert mem.m[8350] == 0 and mem.m[8358] == 1  # no pulses; the output still held
     result, n = _scan(po, 7, req)
     assert result.complete and n == 0
     assert po.execute(7, req, True).complete  # stays while the contact is ON
     assert not po.execute(7, req, False).complete
+    assert mem.m[8358] == 0
 
 
 def test_current_value_counts_down_in_reverse_every_interval() -> None:
@@ -219,6 +220,7 @@ def test_busy_channel_refuses_and_needs_a_fresh_edge() -> None:
         po.execute(2, second, True)
         total += po.advance(MS)[0].pulses
     assert total == 100 and po.current_value(0) == 100  # only the first ran
+    po.execute(1, first, False)  # (a finished instruction holds its output while ON)
     po.execute(2, second, False)
     po.execute(2, second, True)  # fresh edge on a free channel
     for _ in range(50):
