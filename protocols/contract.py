@@ -152,9 +152,9 @@ RECOVERY: tuple[Recovery, ...] = (
     ),
     Recovery(
         (4,),
-        "cmd_reset once the switch is OFF again (the drive backs off it), then cmd_home: the "
-        "switch is also the drive's stroke end, which drops the droop (st_homed OFF); "
-        "cmd_home alone also clears it and runs off the switch",
+        "cmd_home: it runs off the switch and clears the bit. The switch is also the drive's "
+        "stroke end, which drops the droop (st_homed OFF); the axis stands on the switch, so "
+        "cmd_reset alone leaves the bit set while it is ON",
         True,
     ),
     Recovery(

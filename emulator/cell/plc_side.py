@@ -123,7 +123,10 @@ class PlcSide:
         estop = self.estop_pressed
         x[i_estop] = not estop
         x[i_grip] = gripper_closed
-        # 2.-3. program, END (communication service), output refresh
+        # 2.-3. program, END (communication service), output refresh; the sign outputs as the
+        # last END left them, for a pulse output started by this scan's program
+        (cx, sgx), (cy, sgy), (cz, sgz) = self._axis_lines
+        signs_before = (y[sgx], y[sgy], y[sgz])
         dt = self.scan_period_ns
         self.cpu.scan(now_ns, dt)
         # 4. what goes out to the field for one scan period: the drives' terminals (worked
@@ -134,13 +137,22 @@ class PlcSide:
         if key != self._input_key:
             self._input_key = key
             self._terminals = _terminals(key)
-        (cx, sgx), (cy, sgy), (cz, sgz) = self._axis_lines
-        pulses = self.pulse_outputs.advance(dt)
+        po = self.pulse_outputs
+        started = po.started
+        pulses = po.advance(dt)
         fp, rp = pg.advance(dt, dog=sww.dog, pg0=w_op)
+        sx_on, sy_on, sz_on = y[sgx], y[sgy], y[sgz]
+        if started:  # the start's first pulses left before END, beside the old sign image
+            sx_on, sy_on, sz_on = (
+                before if started >> ch & 1 else now
+                for before, now, ch in zip(
+                    signs_before, (sx_on, sy_on, sz_on), (cx, cy, cz), strict=True
+                )
+            )
         lines = (
-            (pulses[cx], _SIGN_ON if y[sgx] else _SIGN_OFF),
-            (pulses[cy], _SIGN_ON if y[sgy] else _SIGN_OFF),
-            (pulses[cz], _SIGN_ON if y[sgz] else _SIGN_OFF),
+            (pulses[cx], _SIGN_ON if sx_on else _SIGN_OFF),
+            (pulses[cy], _SIGN_ON if sy_on else _SIGN_OFF),
+            (pulses[cz], _SIGN_ON if sz_on else _SIGN_OFF),
             (fp, rp),
         )
         return self._terminals, lines, bool(y[o_grip])

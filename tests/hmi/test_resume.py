@@ -165,13 +165,9 @@ def test_a_finished_job_and_a_fresh_cell_say_so() -> None:
     assert fresh.step is None and "none under way" in fresh.describe()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="emulator defect (reported, not this branch's scope): after cmd_stop in mid-move an "
-    "axis's PLC current value runs ahead of its encoder by up to f × decel time (seen: y by 2663, "
-    "x and z by 10,000 command pulses), so a job resumed after a stop places boxes off",
-)
 def test_after_a_stop_the_current_values_match_the_encoders() -> None:
+    """A stop mid-move decelerates after the drive contacts dropped: the sign outputs hold
+    until the pulses end, so every current value stays on its encoder (within PA10)."""
     desc = load_cell()
     cell = Cell(desc)
     job = plan_job(desc, boxes=BOXES)
@@ -186,3 +182,22 @@ def test_after_a_stop_the_current_values_match_the_encoders() -> None:
             assert abs(cell.encoder_in_command_pulses(a) - st.positions_pls[i]) <= PA10_PLS, a
 
     asyncio.run(main())
+
+
+@pytest.mark.parametrize("after_homing_s", STOP_MOMENTS_S)
+def test_resume_after_a_stop_mid_move_places_every_box_once(after_homing_s: float) -> None:
+    """Ctrl-C (cmd_stop) mid-segment, then resume: the current values the PLC resumes from
+    are where the axes stand, so every box lands at its place."""
+    desc = load_cell()
+    cell = Cell(desc)
+    job = plan_job(desc, boxes=BOXES)
+    link = _die_during_job(cell, job, after_homing_s)
+
+    async def main() -> None:
+        async with PlcClient(link) as plc:
+            await plc.stop()
+            result = await run_job(plc, job, resume=True)
+        assert result.boxes_placed_plc == BOXES
+
+    asyncio.run(main())
+    assert_each_box_placed_once(cell, job)

@@ -77,6 +77,11 @@ LD X026
 OUT M25                 ; gripper closed
 LD M8000
 FROM K0 K28 K4M400 K1   ; 1PG status: M400 READY, M402 zero return done, M404 error, M405 done
+LD M8340
+OR M8350
+OR M8360
+ORI M400
+OUT M57                 ; an output still pulses (a stop decelerates after the contacts drop)
 
 ; ---------- reset (before the alarms: a cause still present sets its bit again in the same
 ; scan, so D30 never reads 0 while it is) ----------
@@ -160,12 +165,14 @@ RST M16
 LD M10
 LD M22
 OR M17
+OR M57
 ANB
-SET M39                 ; home refused: a move is running (alarm bit 9)
+SET M39                 ; home refused: a move is running or an output still stops (bit 9)
 LD M10
 ANI M21
 ANI M22
 ANI M17
+ANI M57
 ANI M19                 ; a limit switch or a refused move does not block homing
 SET M21
 RST M20
@@ -193,6 +200,7 @@ RST M305
 SET M301                ; Y000 is free again: start the zero return
 LD M300
 ANI X007
+AND Y010                ; the sign went out forward at the last END: pulses start mid-scan
 DPLSY D0 D10 Y000       ; run toward the x rear limit until it trips
 LD M300
 AND X007
@@ -280,6 +288,7 @@ LD M11
 LD M21
 OR M22
 OR M17
+OR M57
 ANB
 SET M39                 ; move refused: homing or another move is running (bit 9)
 LD M11
@@ -287,6 +296,7 @@ AND M20
 ANI M21
 ANI M22
 ANI M17
+ANI M57
 OUT M56                 ; a move the cell could run now: check its values
 LD M56                  ; the checks, one chain each: in other scans each stops at M56
 RST M54
@@ -378,6 +388,24 @@ ZRST M320 M324
 LD M11
 RST M23                 ; taken, accepted or not: st_move_done now speaks of this command
 RST M11
+LD M17                  ; the move's directions, one scan before its DDRVAs start (each sets
+ANDD> D100 D8340        ; the same flag itself: forward = target above the current value), so
+SET M100                ; the sign rungs below settle every sign output a scan early
+LD M17
+ANDD<= D100 D8340
+RST M100
+LD M17
+ANDD> D102 D8360
+SET M101                ; y (Y002)
+LD M17
+ANDD<= D102 D8360
+RST M101
+LD M17
+ANDD> D104 D8350
+SET M102                ; z (Y001)
+LD M17
+ANDD<= D104 D8350
+RST M102
 
 LD M22
 ANDD<> D200 K0
@@ -461,24 +489,47 @@ RST Y015
 RST M13
 
 ; ---------- sign outputs and the 1PG command word ----------
+; A sign output is settled at least one scan before its pulses start (they start when the
+; instruction executes, mid-scan; Y refreshes at END), and it holds while its output still
+; pulses with no drive contact ON (a stop decelerates with the contacts dropped): the drive
+; takes the sign with every pulse (docs/hardware.md#positioning-instructions).
 LD M300                 ; DPLSY runs forward (toward the rear limit)
 LD M301
 AND M200
 ORB
-LD M22
+LD M17                  ; M17: the move starts next scan, M100-M102 already set for it
+OR M22
 AND M100
+ORB
+LD M8340                ; Y000 still decelerating with its contacts OFF: hold
+ANI M300
+ANI M301
+ANI M22
+AND Y010
 ORB
 OUT Y010                ; x sign
 LD M303
 AND M202
-LD M22
+LD M17
+OR M22
 AND M102
+ORB
+LD M8350                ; Y001
+ANI M303
+ANI M22
+AND Y011
 ORB
 OUT Y011                ; z sign
 LD M302
 AND M201
-LD M22
+LD M17
+OR M22
 AND M101
+ORB
+LD M8360                ; Y002
+ANI M302
+ANI M22
+AND Y012
 ORB
 OUT Y012                ; y sign
 LD M53

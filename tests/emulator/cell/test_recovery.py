@@ -75,9 +75,10 @@ def test_a_limit_switch_hit_needs_homing() -> None:
     assert alarm_code(cell) & (1 << 4)
     assert not flag(cell, "st_homed")
     cell.step(300)
+    assert cell.memory.x[0o7]  # the axis stands on the rear limit (the stroke end stopped it)
     reset(cell)
     cell.step(2)
-    assert alarm_code(cell) == 0  # the switch is OFF again (the drive backed off its droop)
+    assert alarm_code(cell) == 1 << 4  # reset alone: the switch is still ON
     assert flag(cell, "st_homed") is not row(4).needs_homing
     plc_home(cell)
     assert alarm_code(cell) == 0 and positions(cell) == (0, 0, 0, 0)
