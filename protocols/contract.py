@@ -115,7 +115,7 @@ ALARM_BITS: dict[int, str] = {
     6: "emergency stop",
     7: "positioning instruction ended abnormally",
     8: "FX2N-1PG error",
-    9: "command refused: homing or a move is running",
+    9: "command refused: homing or a move is running, or an axis is still stopping",
     10: "move refused: an axis with frequency 0 is not at its target",
     11: "move refused: a target or a frequency outside the accepted range",
 }

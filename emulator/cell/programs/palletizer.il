@@ -5,7 +5,8 @@
 ; z -> Y001 / Y011, y -> Y002 / Y012, w -> FX2N-1PG unit 0 (FP pulses, RP direction).
 ; The paper's own instruction forms: DPLSY D0 D10 Y000 (run to the x rear limit first),
 ; DSZR X000 X001 Y000 M200 (zero return with DOG search), DDRVA D100 D200 Y000 M100 (absolute
-; move; the instruction sets M100 and the program copies it to the sign output), and the 1PG set
+; move; the instruction sets M100 and the program copies it to the sign output: here the
+; program sets M100 itself a scan before the start, so the sign is out first), and the 1PG set
 ; to pulse + direction through BFM#3 b8 = 1.
 ;
 ; Inputs:  X000 x DOG   X001 x zero (x drive OP)   X002 z DOG   X003 z zero   X004 y DOG
@@ -17,10 +18,11 @@
 ; Outputs: Y000-Y002 pulses  Y010-Y012 signs  Y013 servo on (SON)  Y014 drive reset (RES)
 ;          Y004-Y006 clear signals (CR) of x, z, y   Y015 gripper solenoid  Y016 alarm lamp
 ; Internal: M17 move accepted, M19 blocking alarm, M50 reset running, M52 an alarm that stops
-;          motion, M53 stop this scan, M54-M56 move checks, M300-M305 homing phases, M306-M307 w
-;          zero return sent / taken, M310-M313 axes homed, M320-M323 axes arrived, M324 w start
-;          sent, M30-M45 alarm bits (-> D30), M60-M75 1PG command bits (-> BFM#25), M400-M415
-;          1PG status (FROM at the top of the scan: it answers the TO of the scan before)
+;          motion, M53 stop this scan, M54-M56 move checks, M57 an output still pulses,
+;          M300-M305 homing phases, M306-M307 w zero return sent / taken, M310-M313 axes
+;          homed, M320-M323 axes arrived, M324 w start sent, M30-M45 alarm bits (-> D30),
+;          M60-M75 1PG command bits (-> BFM#25), M400-M415 1PG status (FROM at the top of
+;          the scan: it answers the TO of the scan before)
 
 ; ---------- first scan: speeds of the three built-in outputs and the 1PG ----------
 LD M8002
