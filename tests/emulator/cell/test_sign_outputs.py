@@ -15,6 +15,7 @@ from emulator.cell import Cell
 from tests.helpers.cell import (
     PA10_PLS,
     QUICK,
+    alarm_code,
     command,
     current_values,
     encoders,
@@ -151,7 +152,7 @@ def test_a_move_after_a_stop_waits_until_the_outputs_stand() -> None:
     assert cell.memory.m[8340]  # still decelerating
     set_move(cell, (0, 0, 0, 0), (FREQ["x"], 0, 0, 0))
     cell.step(3)
-    assert cell.memory.d[30] & (1 << 9)
+    assert alarm_code(cell) & (1 << 9)  # refused: an output still stops
     run(cell, lambda c: not c.memory.m[8340], 1_000)
     move(cell, (0, 0, 0, 0), (FREQ["x"], 0, 0, 0), max_s=10.0)
     assert current_values(cell)[0] == 0
