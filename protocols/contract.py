@@ -115,7 +115,7 @@ ALARM_BITS: dict[int, str] = {
     6: "emergency stop",
     7: "positioning instruction ended abnormally",
     8: "FX2N-1PG error",
-    9: "command refused: homing or a move is running",
+    9: "command refused: homing or a move is running, or an axis is still stopping",
     10: "move refused: an axis with frequency 0 is not at its target",
     11: "move refused: a target or a frequency outside the accepted range",
 }
@@ -152,9 +152,9 @@ RECOVERY: tuple[Recovery, ...] = (
     ),
     Recovery(
         (4,),
-        "cmd_reset once the switch is OFF again (the drive backs off it), then cmd_home: the "
-        "switch is also the drive's stroke end, which drops the droop (st_homed OFF); "
-        "cmd_home alone also clears it and runs off the switch",
+        "cmd_home: it runs off the switch and clears the bit. The switch is also the drive's "
+        "stroke end, which drops the droop (st_homed OFF); the axis stands on the switch, so "
+        "cmd_reset alone leaves the bit set while it is ON",
         True,
     ),
     Recovery(
