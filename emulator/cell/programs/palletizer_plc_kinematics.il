@@ -29,6 +29,7 @@
 ;          Y004-Y006 clear signals (CR) of x, z, y   Y015 gripper solenoid  Y016 alarm lamp
 ; Internal: M17 move accepted, M19 blocking alarm, M50 reset running, M52 an alarm that stops
 ;          motion, M53 stop this scan, M54-M56 move checks, M57 an output still pulses,
+;          M58 homing waits for RD,
 ;          M300-M305 homing phases, M306-M307 w zero return sent / taken, M310-M313 axes
 ;          homed, M320-M323 axes arrived, M324 w start sent, M30-M45 alarm bits (-> D30),
 ;          M60-M75 1PG command bits (-> BFM#25), M400-M415 1PG status (FROM at the top of
@@ -170,6 +171,7 @@ OR M16
 OUT M53                 ; stop this scan (the 1PG gets STOP below)
 RST M21
 RST M22
+RST M58
 ZRST M300 M313
 RST M16
 
@@ -199,12 +201,16 @@ DMOV K100000 D8343      ; full maximum speed again for the zero returns
 DMOV K100000 D8353
 DMOV K100000 D8363
 DTO K0 K4 K100000 K1
+SET M58                 ; the phases start once every drive reports RD (pulses before are lost)
+LD M10
+RST M10
+LD M58
+AND M28                 ; st_servo_ready: RD of all four drives
 SET M300                ; x: run to the rear limit first (paper 3.1)
 SET M302                ; y: zero return
 SET M303                ; z: zero return
 SET M304                ; w: 1PG zero return
-LD M10
-RST M10
+RST M58
 
 LD M305
 ANI M8340

@@ -1,12 +1,11 @@
 """RD in the cell: the drives report ready a delay after SON (docs/hardware.md#mr-j4-a RD, R),
-the PLC sees it on X025 (RD of the four drives in series) and in st_servo_ready, and command
-pulses sent before it are lost: homing, which ends on the sensors, still lands; a move, which
-the program only starts homed, loses none.
+the PLC sees it on X025 (RD of the four drives in series) and in st_servo_ready. Pulses sent
+before RD would be lost (tests/emulator/drive/test_mrj4a_rules.py), so the shipped program takes
+a homing command at once but starts its phases only once RD is on: nothing is lost.
 
 Expected values: the scan order of docs/cell.md (Y is final at END; the drives take it for the
-next field interval; the X image of the next scan shows what they output), RD_DELAY_MS = 100
-(one interval per 1 ms scan), and DPLSY at D0 = 50 kHz for the run to the x rear limit (no
-ramp: docs/hardware.md#positioning-instructions PLSY), 50 pulses per interval.
+next field interval; the X image of the next scan shows what they output) and RD_DELAY_MS = 100
+(one interval per 1 ms scan).
 """
 
 from __future__ import annotations
@@ -14,10 +13,10 @@ from __future__ import annotations
 from emulator.cell import Cell
 from tests.helpers.cell import (
     AXES,
-    DPLSY_HZ,
     QUICK,
     RD_DELAY_MS,
     command,
+    current_values,
     flag,
     homed,
     make_cell,
@@ -45,16 +44,13 @@ def test_rd_reaches_the_plc_100_scans_after_son() -> None:
     assert lost(cell) == {a: 0 for a in AXES}  # nothing was sent
 
 
-def test_homing_started_before_rd_lands_and_a_move_after_it_loses_no_pulse() -> None:
+def test_homing_sent_before_rd_waits_for_it_and_loses_no_pulse() -> None:
     cell = make_cell(QUICK)
-    command(cell, "cmd_home")  # at once, as the HMI does: the program does not wait for RD
+    command(cell, "cmd_home")  # at once, as the HMI does: the program waits for RD
     run(cell, lambda c: flag(c, "st_servo_ready"), 2 * RD_DELAY_MS)
-    before_rd = lost(cell)
-    # x ran DPLSY toward its rear limit from scan 0: the 100 intervals before RD are lost
-    assert before_rd["x"] == DPLSY_HZ * RD_DELAY_MS // 1000
+    assert flag(cell, "st_homing") and current_values(cell) == (0, 0, 0)  # taken, not started
     run(cell, homed, 30_000)
     assert homed(cell) and positions(cell) == (0, 0, 0, 0)
-    assert lost(cell) == before_rd  # nothing lost once RD was on
     move(cell, (100_000, -40_000, 30_000, 24_000), (50_000, 20_000, 15_000, 12_000), max_s=10.0)
     assert positions(cell) == (100_000, -40_000, 30_000, 24_000)
-    assert lost(cell) == before_rd
+    assert lost(cell) == {a: 0 for a in AXES}
