@@ -9,11 +9,14 @@ with pyModbusTCP, a client we did not write, at the addresses of docs/modbus.md.
 from __future__ import annotations
 
 import contextlib
+import os
 import re
 import select
 import shutil
 import signal
 import subprocess
+import time
+import weakref
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import IO
@@ -37,11 +40,36 @@ def palletizer() -> str:
     return PALLETIZER
 
 
+# per pipe: bytes read past the last line handed out (weak: a closed pipe's fd is reused)
+_PENDING: weakref.WeakKeyDictionary[IO[str], bytes] = weakref.WeakKeyDictionary()
+
+
 def read_line(stream: IO[str] | None, timeout_s: float) -> str:
-    """One line from a subprocess pipe, or "" if none arrives in time / at EOF."""
+    """One line from a subprocess pipe, or "" if none arrives in time / at EOF.
+
+    Reads the pipe's fd directly: a `readline()` on the text wrapper after `select` would pull
+    two lines that arrived together into the wrapper's buffer, where `select` cannot see the
+    second (a restore notice and the banner printed back to back then looked like a hang)."""
     assert stream is not None
-    ready, _, _ = select.select([stream], [], [], timeout_s)
-    return stream.readline() if ready else ""
+    fd = stream.fileno()
+    deadline = time.monotonic() + timeout_s
+    data = _PENDING.pop(stream, b"")
+    while b"\n" not in data:
+        ready, _, _ = select.select([fd], [], [], max(0.0, deadline - time.monotonic()))
+        chunk = os.read(fd, 65536) if ready else b""
+        if not chunk:
+            _PENDING[stream] = data
+            return ""
+        data += chunk
+    line, rest = data.split(b"\n", 1)
+    _PENDING[stream] = rest
+    return line.decode("utf-8", "replace") + "\n"
+
+
+def unread(stream: IO[str] | None) -> str:
+    """What `read_line` read past its last line (call before `communicate()`)."""
+    assert stream is not None
+    return _PENDING.pop(stream, b"").decode("utf-8", "replace")
 
 
 @dataclass
@@ -55,8 +83,9 @@ class Emulator:
     def stop(self, sig: int = signal.SIGINT) -> tuple[int, str, str]:
         """Send `sig` and wait; returns (exit code, rest of stdout, stderr)."""
         self.proc.send_signal(sig)
+        early = unread(self.proc.stdout)
         out, err = self.proc.communicate(timeout=STOP_TIMEOUT_S)
-        return self.proc.returncode, out, err
+        return self.proc.returncode, early + out, err
 
 
 @contextlib.contextmanager
