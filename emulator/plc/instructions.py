@@ -276,6 +276,10 @@ _KN_RE = re.compile(r"^K(\d+)([XYMS])(\d+)$")
 KN_MAX_DIGITS = 8  # K1-K8: up to 32 bits (FX3U programming manual, digit designation)
 KN_MAX_DIGITS_16 = 4  # a 16-bit instruction handles K1-K4 (16 bits)
 
+# DSZR's zero-phase signal is taken as an interrupt: X000-X007 only
+# (docs/hardware.md#positioning-instructions, R).
+ZERO_INPUT_LAST = 0o7
+
 _BIT_ROLES: dict[str, tuple[str, ...]] = {
     "bit_in": ("X", "Y", "M", "S", "T", "C"),
     "bit_out": ("Y", "M", "S", "T", "C"),
@@ -296,7 +300,7 @@ _ROLE_WORDS: dict[str, str] = {
     "bit_pls": "a bit device Y or M",
     "bit3": "a bit device Y, M or S (three consecutive)",
     "dog": "a bit device X, Y, M or S",
-    "zero": "an input X",
+    "zero": "an interrupt input X000-X007",
     "dir": "a direction bit Y or M",
     "pulse_y": "a pulse output Y000, Y001 or Y002",
     "src": "a constant (K, H) or word device (D, R, T, C)",
@@ -434,6 +438,11 @@ def resolve_operand(
             raise OperandError(f"{text!r}: {kind} is not allowed here; expected {role_words(role)}")
         if role == "pulse_y" and index > 2:
             raise OperandError(f"{text!r}: pulse output must be Y000, Y001 or Y002")
+        if role == "zero" and index > ZERO_INPUT_LAST:
+            raise OperandError(
+                f"{text!r}: the zero-phase signal must be an interrupt input X000-X007 "
+                "(docs/hardware.md#positioning-instructions)"
+            )
         if role == "bit3" and not _bit_run_exists(kind, index, 3):
             raise OperandError(f"{text!r}: needs three consecutive devices {text}..+2")
         kind = {"T": "TS", "C": "CS"}.get(kind, kind)

@@ -197,3 +197,16 @@ def test_from_to_digit_run_with_count() -> None:
     assert (err.line, err.column) == (2, 21)
     assert "32 bits" in err.reason
     parse_program("LD X0\nFROM K0 K28 K4M7648 K2\nDTO K0 K26 K8M0 K3\n")
+
+
+@pytest.mark.parametrize("zero", ["X010", "X027", "M0"])
+def test_dszr_zero_signal_outside_the_interrupt_inputs_is_refused(zero: str) -> None:
+    # docs/hardware.md#positioning-instructions: the zero-phase signal is X000-X007 only (R)
+    err = refuse(f"LD M0\nDSZR X000 {zero} Y000 M200\n")
+    assert (err.file, err.line, err.column) == ("t.il", 2, 11)
+    assert "X000-X007" in err.reason and zero in err.reason
+
+
+def test_dszr_zero_signal_on_x007_loads() -> None:
+    program = parse_program("LD M0\nDSZR X000 X007 Y000 M200\nEND\n", file="t.il")
+    assert program is not None
