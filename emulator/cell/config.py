@@ -63,14 +63,22 @@ def default_drive(axes: Axes, axis: str) -> DriveParams:
     return DriveParams(pa05=getattr(axes, axis).pulses_per_rev, pa13=DEFAULT_PA13)
 
 
+# The wrist's half-travel cam ends this many pitches beyond joint 0 (R): the 1PG counts its
+# zero-point signal from the DOG's front end (#3 b13 = 0, docs/hardware.md#fx2n-1pg), so the
+# first Z phase after the cam's edge, on the way down, is joint 0.
+W_DOG_EDGE_PITCH = 0.4
+
+
 def default_switches(axes: Axes) -> SwitchLayout:
     """The robot's default switch layout, with the wrist's DOG a half-travel cam: the 1PG's
-    zero return has no DOG search (docs/hardware.md#fx2n-1pg 1PG, R), so the program needs to know
-    which side
-    of the origin the wrist is on; the DOG tells it (ON = the - side, jog + off it first). The
-    cam reaches the hard stop, so no position on the - side reads as the + side."""
+    zero return has no DOG search (docs/hardware.md#fx2n-1pg 1PG, R), so the program needs to
+    know which side of the origin the wrist is on; the DOG tells it (ON = the - side, jog + off
+    it first). The cam reaches the hard stop, so no position on the - side reads as the + side;
+    its edge is W_DOG_EDGE_PITCH beyond joint 0."""
     layout = SwitchLayout.default(axes)
-    return dataclasses.replace(layout, w=dataclasses.replace(layout.w, dog_min=layout.w.hard_min))
+    edge = W_DOG_EDGE_PITCH * 360.0 / axes.w.reducer_ratio
+    w = dataclasses.replace(layout.w, dog_min=layout.w.hard_min, dog_max=edge)
+    return dataclasses.replace(layout, w=w)
 
 
 def default_emulator(axes: Axes) -> EmulatorConfig:

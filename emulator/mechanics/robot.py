@@ -2,8 +2,9 @@
 
 The drives' shaft positions come in (encoder pulses); out come the joints, the switch states
 the PLC reads (DOG near-point and the limit switches) and where the gripper centre D is in
-millimetres. Joint 0 is at a whole motor revolution (a Z-phase) on every axis, so a zero
-return that stops at the first Z-phase inside the DOG lands on joint 0.
+millimetres. Joint 0 is at a whole motor revolution (a Z-phase) on every axis, and the default
+DOG ends half a revolution before it, so a zero return that stops at the first Z-phase past
+the DOG's rear end lands on joint 0.
 
 Tool point (paper section 2, fig. 3-4): the slide carries the small-arm pivot A to x_mm; the
 small arm (radius R) turns by θ1 (the z joint) about A to B'; the wrist linkage keeps the tool
@@ -25,14 +26,17 @@ from emulator.drive.params import ENCODER_PULSES_PER_REV  # the motors' encoders
 AXES = ("x", "y", "z", "w")  # the robot's four axes, motor order (the one definition)
 SWITCH_NAMES = ("dog", "limit_min", "limit_max")  # the fields of SwitchStates
 # Default placement in Z-phase pitches (one motor revolution, in joint units), all R; see
-# docs/drive.md "Switch placement". The DOG spans −0.1..+0.4 pitch around joint 0 (x, 20 mm
-# lead: −2..+8 mm): from the far side a DSZR at 50 kHz with 10,000 pls/rev lags 0.135 pitch
-# (droop v/Kp) and needs 0.125 pitch to slow to 1 kHz creep, so it is creeping before joint 0
-# and the first Z-phase it meets is joint 0. The limit switches trip 0.25 pitch outside the
-# working travel (celldesc travel_*), the hard stops sit 1 pitch outside it: room for the
-# droop (0.27 pitch at 100 kHz) after a PLC stops at a limit switch.
-DOG_NEAR_PITCH = 0.1
-DOG_FAR_PITCH = 0.4
+# docs/drive.md "Switch placement". DSZR stops at the first Z phase past the DOG's rear end
+# (docs/hardware.md#positioning-instructions), so the DOG spans +0.5..+0.9 pitch beyond joint 0
+# (x, 20 mm lead: +10..+18 mm): its rear end half a revolution before joint 0, as Mitsubishi
+# advises, and 0.4 pitch long: from the far side a DSZR at 50 kHz with 10,000 pls/rev lags
+# 0.135 pitch (droop v/Kp), the DOG is seen up to a scan late (0.05 pitch at 10 ms) and
+# slowing to 1 kHz creep takes 0.125 pitch, so it creeps before the rear end (0.31 < 0.4). The limit
+# switches trip 0.25 pitch outside the working travel (celldesc travel_*), beyond the home,
+# the hard stops sit 1 pitch outside it: room for the droop (0.27 pitch at 100 kHz) after a
+# PLC stops at a limit switch.
+DOG_NEAR_PITCH = 0.5  # the DOG's origin-side (rear) end, pitches beyond joint 0
+DOG_FAR_PITCH = 0.9  # its far (front) end, where a return from the far side meets it
 LIMIT_OUTSIDE_PITCH = 0.25
 HARD_STOP_OUTSIDE_PITCH = 1.0
 
@@ -79,12 +83,12 @@ class SwitchLayout:
 
     @classmethod
     def default(cls, axes: Axes) -> SwitchLayout:
-        """DOG around joint 0, limits and hard stops outside the travel, in pitches (R)."""
+        """DOG just beyond joint 0, limits and hard stops outside the travel, in pitches (R)."""
 
         def place(pitch: float, lo: float, hi: float) -> AxisSwitches:
             limit, hard = LIMIT_OUTSIDE_PITCH * pitch, HARD_STOP_OUTSIDE_PITCH * pitch
             return AxisSwitches(
-                dog_min=-DOG_NEAR_PITCH * pitch,
+                dog_min=DOG_NEAR_PITCH * pitch,
                 dog_max=DOG_FAR_PITCH * pitch,
                 limit_min=lo - limit,
                 limit_max=hi + limit,

@@ -6,13 +6,15 @@ Every expected number here is derived by hand from the default cell description
 never read back from the code under test:
 
 - x: 20 mm lead, PA05 = 10000 → x_div = 500 pls/mm; one pitch (motor revolution) = 20 mm.
-  DOG −0.1..+0.4 pitch = −2..+8 mm; limit switches 0.25 pitch outside the 0..1000 mm travel:
+  DOG +0.5..+0.9 pitch = +10..+18 mm (its rear end half a revolution before joint 0, where
+  DSZR stops: the first Z phase past the rear end); limit switches 0.25 pitch outside the
+  0..1000 mm travel:
   front ON below −5 mm, rear ON above 1005 mm; hard stops at −20 / 1020 mm.
 - rotary axes: pitch = 360° / reducer ratio; pulses per degree = 10000 · ratio / 360.
-  y (50:1): pitch 7.2°, DOG −0.72..+2.88°, limits ±86.8°, hard stops ±92.2°.
-  z (80:1): pitch 4.5°, DOG −0.45..+1.8°, limits −61.125 / +46.125°, hard −64.5 / +49.5°.
-  w (30:1): pitch 12°, limits ±153°, hard ±162°; the half-travel DOG (R, emuconfig) runs from
-  0.1 pitch inside the − limit (−151.8°) to +0.4 pitch (+4.8°).
+  y (50:1): pitch 7.2°, DOG +3.6..+6.48°, limits ±86.8°, hard stops ±92.2°.
+  z (80:1): pitch 4.5°, DOG +2.25..+4.05°, limits −61.125 / +46.125°, hard −64.5 / +49.5°.
+  w (30:1): pitch 12°, limits ±153°, hard ±162°; the half-travel DOG (R, emulator/cell/config.py)
+  runs from the − hard stop (−162°) to +0.4 pitch (+4.8°).
 """
 
 from __future__ import annotations
@@ -46,7 +48,10 @@ GRIPPER_CLOSE_MS = 150  # R
 
 # Switch positions in joint units (see the module docstring).
 X_REAR_LIMIT_MM = 1005.0
-X_DOG_FAR_MM = 8.0
+X_DOG_FAR_MM = 18.0
+X_DOG_NEAR_MM = 10.0
+# Each axis's DOG (joint units): (rear end, front end) for a return toward decreasing values.
+DOG = {"x": (10.0, 18.0), "y": (3.6, 6.48), "z": (2.25, 4.05), "w": (-162.0, 4.8)}
 
 # Where the axes stand at power-on, per starting case (x mm, y/z/w degrees). "front": DOG OFF
 # on the side away from the origin-side limit (the approach side); "on_dog": on the DOG;
@@ -54,13 +59,13 @@ X_DOG_FAR_MM = 8.0
 # near the - limit); "far": past the far limit switch.
 START = {
     "front": {"x": 420.0, "y": 12.0, "z": 8.0, "w": 30.0},
-    "on_dog": {"x": 3.0, "y": 1.5, "z": 1.0, "w": -7.0},
+    "on_dog": {"x": 14.0, "y": 5.0, "z": 3.0, "w": -7.0},
     "beyond": {"x": -3.5, "y": -30.0, "z": -20.0, "w": -152.4},
     "far": {"x": 1010.0, "y": 88.0, "z": 47.5, "w": 155.0},
 }
 # A start that homes quickly (x just in front of its rear limit, the rest just past the DOG):
 # the base of every test that only needs a homed cell.
-QUICK = {"x": 1000.0, "y": 4.0, "z": 2.5, "w": 6.0}
+QUICK = {"x": 1000.0, "y": 10.0, "z": 6.5, "w": 6.0}
 START_KEYS = {"x": "x_mm", "y": "y_deg", "z": "z_deg", "w": "w_deg"}
 
 

@@ -149,10 +149,10 @@ def test_every_fault_is_answered_and_shows_on_the_signals() -> None:
         assert command(b, sub, "encoder/y/error", {})["ok"]
         sub.wait_for(on("drive/y/alarm", lambda p: p["alarm"] == "AL.20"))
         # a stuck switch, then freed
-        assert command(b, sub, "switch/z_dog/stuck", {"level": False})["ok"]
-        sub.wait_for(on("switches", lambda p: p["z_dog"] is False))
+        assert command(b, sub, "switch/z_dog/stuck", {"level": True})["ok"]
+        sub.wait_for(on("switches", lambda p: p["z_dog"] is True))
         assert command(b, sub, "switch/z_dog/stuck", {"level": None})["ok"]
-        sub.wait_for(on("switches", lambda p: p["z_dog"] is True))  # homing left z on it
+        sub.wait_for(on("switches", lambda p: p["z_dog"] is False))  # homing left z past it
         # pulses lost on the line: pending in the cell until pulses flow
         assert command(b, sub, "pulse/w/lost", {"pulses": 25})["ok"]
         assert et.call(lambda: dict(cell.line_faults.pending_pls)) == {"w": 25}

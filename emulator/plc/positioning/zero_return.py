@@ -1,24 +1,26 @@
 """DSZR (FNC150) zero return with DOG search: the sequence of speeds and reversals.
 
-docs/hardware.md#positioning-instructions and the paper's section 3 (origin return):
-  (A) in front of the DOG: zero-return speed toward the origin, DOG rising edge, decelerate to
-      creep, first zero-signal rising edge once at creep, stop, current value cleared;
-  (B) DOG already ON at start: DOG search (docs/hardware.md#positioning-instructions, R):
-      zero-return speed away from the origin until the DOG turns OFF, then as C's end (decelerate,
-      reverse, creep toward the origin, DOG ON, zero signal, stop). So a return started on the DOG,
-      even a hair past the zero point it stopped at last time, comes back to that zero point, not to
-      the next one;
-  (C) beyond the DOG: the origin-side limit (M8344 for a negative return) turns ON,
-      decelerate, reverse, zero-return speed away from the origin until the DOG has turned ON
-      and OFF again, decelerate, reverse, creep toward the origin, DOG ON, zero signal, stop.
-  Both limits met: abnormal end (M8329).
+docs/hardware.md#positioning-instructions (DSZR row, R), the paper's section 3 (origin return):
+  (A) in front of the DOG: zero-return speed toward the origin; the DOG's front end
+      (OFF -> ON): decelerate to creep; the DOG's rear end (ON -> OFF): zero signals count from
+      here; the first zero-signal rising edge: stop (no ramp), current value cleared. So the
+      axis stops outside its DOG, at the first Z phase past the rear end (Mitsubishi advises the
+      rear end about half a motor revolution before that Z phase: docs/drive.md "Switch
+      placement"). A rear end met before creep is reached arms the zero signal all the same (R);
+  (B) DOG already ON at start: DOG search (R): zero-return speed away from the origin until
+      the DOG turns OFF, decelerate, reverse, then a normal return as (A);
+  (C) beyond the DOG (or standing on the origin-side limit): zero-return speed toward the
+      origin until the origin-side limit (M8344 for a negative return) turns ON, decelerate,
+      reverse, zero-return speed away from the origin until the DOG has turned ON and OFF
+      again, decelerate, reverse, then a normal return as (A).
+  Abnormal end (M8329): both limits met; the origin-side limit while on the DOG or armed; the
+  origin-side limit again on the normal return after a search (the DOG was not met).
 
-The DOG and zero inputs are sampled once per scan (the X image), at the start of the next
-`advance`. So the stop at the zero signal takes effect at the interval after the scan that
-saw the edge: at most one scan of creep pulses pass the zero point (at 1 kHz creep and a 1 ms
-scan, at most one pulse), which is how "stop within 1 ms" is met. A reversal waits one
-interval with no pulses so the program can copy the new direction operand to its direction
-output before the first pulse of the new direction.
+This is the one place of the rule: `PulseOutputs` calls `start_zero_return` and
+`step_zero_return`. The DOG and zero inputs are sampled once per scan (the X image), at the
+start of the next `advance`. A reversal waits one interval with no pulses so the program can
+copy the new direction operand to its direction output before the first pulse of the new
+direction.
 """
 
 from __future__ import annotations
@@ -47,17 +49,16 @@ from emulator.profile import PulseProfile, Ramp
 
 
 class Phase(Enum):
-    FAST = "fast"  # toward the origin at zero-return speed, looking for the DOG
-    TO_CREEP = "to_creep"  # DOG seen: decelerating to creep
-    CREEP_ZERO = "creep_zero"  # at creep toward the origin, waiting for a zero-signal edge
+    FAST = "fast"  # toward the origin at zero-return speed, looking for the DOG's front end
+    DOG = "dog"  # DOG front end seen: to creep (decelerating, then at creep) until its rear end
+    ARMED = "armed"  # DOG rear end passed: the first zero-signal edge stops
     STOP_ESCAPE = "stop_escape"  # origin-side limit hit: stopping before reversing
     ESCAPE_START = "escape_start"  # reversed; starts away from the origin next interval
     ESCAPE = "escape"  # away from the origin at zero-return speed until the DOG is passed
-    STOP_CREEP = "stop_creep"  # DOG passed: stopping before reversing again
-    CREEP_START = "creep_start"  # reversed; starts creeping toward the origin next interval
-    CREEP_TO_DOG = "creep_to_dog"  # creeping toward the origin until the DOG turns ON
+    STOP_RETURN = "stop_return"  # DOG passed: stopping before the normal return
+    RETURN_START = "return_start"  # reversed; the normal return (FAST) starts next interval
     DONE = "done"  # zero signal: stopped, current value cleared
-    FAILED = "failed"  # abnormal end (both limits, or a limit at creep)
+    FAILED = "failed"  # abnormal end (both limits, a limit on the DOG, no DOG after a search)
 
 
 @dataclass(slots=True)
@@ -75,6 +76,7 @@ class ZeroReturn:
     dog_prev: bool = False
     zero_prev: bool = False
     seen_dog: bool = False
+    searched: bool = False  # a DOG search ran: the origin-side limit again is an abnormal end
     _dog_bits: bytearray | None = field(default=None, repr=False, compare=False)
     _zero_bits: bytearray | None = field(default=None, repr=False, compare=False)
 
@@ -160,25 +162,23 @@ def step_zero_return(
     new_direction: bool | None = None
     phase = zr.phase
     if phase is Phase.FAST:
-        if dog and not zr.dog_prev:
+        if dog and not zr.dog_prev:  # the DOG's front end: decelerate to creep
             profile.change_speed(zr.creep_hz, ramp)
-            zr.phase = Phase.TO_CREEP
+            zr.phase = Phase.DOG
         elif origin_limit:
-            profile.decelerate_stop(ramp)
-            zr.phase = Phase.STOP_ESCAPE
-    elif phase is Phase.TO_CREEP:
+            if zr.searched:  # the DOG was passed on the search but not met on the return
+                _fail(zr, profile, ramp)
+            else:  # case C: the DOG search
+                profile.decelerate_stop(ramp)
+                zr.phase = Phase.STOP_ESCAPE
+    elif phase is Phase.DOG or phase is Phase.ARMED:
         if origin_limit:
             _fail(zr, profile, ramp)
-        elif profile.cruising():
-            zr.phase = Phase.CREEP_ZERO  # edges count from the next sample on
-    elif phase is Phase.CREEP_ZERO or phase is Phase.CREEP_TO_DOG:
-        if origin_limit:
-            _fail(zr, profile, ramp)
-        elif phase is Phase.CREEP_TO_DOG:
-            if dog:
-                zr.phase = Phase.CREEP_ZERO
-        elif zero and not zr.zero_prev:
-            profile.stop_now()  # the stop at the zero signal has no ramp ("within 1 ms")
+        elif phase is Phase.DOG:
+            if not dog:  # the DOG's rear end (ON -> OFF): zero signals count from here
+                zr.phase = Phase.ARMED
+        elif zero and not zr.zero_prev:  # the first zero signal after the DOG's rear end
+            profile.stop_now()  # the stop at the zero signal has no ramp
             zr.phase = Phase.DONE
     elif phase is Phase.STOP_ESCAPE:
         if not profile.busy:
@@ -195,14 +195,15 @@ def step_zero_return(
             zr.seen_dog = True
         elif zr.seen_dog:
             profile.decelerate_stop(ramp)
-            zr.phase = Phase.STOP_CREEP
-    elif phase is Phase.STOP_CREEP:
+            zr.phase = Phase.STOP_RETURN
+    elif phase is Phase.STOP_RETURN:
         if not profile.busy:
-            zr.phase = Phase.CREEP_START
+            zr.phase = Phase.RETURN_START
             new_direction = toward
-    elif phase is Phase.CREEP_START:
-        profile.start_run(zr.creep_hz, ramp)
-        zr.phase = Phase.CREEP_TO_DOG
+    elif phase is Phase.RETURN_START:
+        profile.start_run(zr.fast_hz, ramp)  # a normal return, at zero-return speed
+        zr.searched = True
+        zr.phase = Phase.FAST
     zr.dog_prev, zr.zero_prev = dog, zero
     return new_direction
 

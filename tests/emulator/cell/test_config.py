@@ -52,7 +52,7 @@ def test_overrides_apply() -> None:
         "[plc]\nscan_period_us = 500\n"
         '[io.inputs]\nx_dog = "X030"\n'
         "[drives.y]\npa10 = 50\nkp_rad_s = 20.0\n"
-        "[switches.x]\ndog_max = 6.0\n"
+        "[switches.x]\ndog_max = 16.0\n"
         "[start]\nx_mm = 10.0\n"
         "[gripper]\nclose_time_ms = 300\n"
     )
@@ -61,7 +61,7 @@ def test_overrides_apply() -> None:
     assert emu.io.inputs["x_dog"] == parse_device("X030")
     assert emu.drives["y"].pa10 == 50 and emu.drives["y"].kp_rad_s == 20.0
     assert emu.drives["x"] == DEFAULT.drives["x"]
-    assert emu.switches.x.dog_max == 6.0
+    assert emu.switches.x.dog_max == 16.0
     assert emu.switches.x.dog_min == DEFAULT.switches.x.dog_min
     assert emu.start.x_mm == 10.0 and emu.start.y_deg == DEFAULT.start.y_deg
     assert emu.gripper_close_time_ms == 300

@@ -23,12 +23,14 @@ from tests.helpers.cell import (
     AXES,
     CLEAR_PULSE_MS,
     CREEP_HZ,
+    DOG,
     DPLSY_HZ,
     QUICK,
     RATIO,
     SCAN_NS,
     START,
     X_DIV_PLS_PER_MM,
+    X_DOG_NEAR_MM,
     X_REAR_LIMIT_MM,
     ZERO_RETURN_HZ,
     command,
@@ -106,11 +108,19 @@ def homing(case: str) -> HomingRun:
     return home_and_watch(make_cell(CELL_START[case]), max_s=40.0)
 
 
+def creep_s(axis: str) -> float:
+    """Every zero return creeps at least from the DOG's rear end to the Z phase past it."""
+    rear = DOG[axis][0]
+    per_unit = X_DIV_PLS_PER_MM if axis == "x" else pls_per_deg(axis)
+    return rear * per_unit / CREEP_HZ
+
+
 def x_lower_bound_s(x0_mm: float) -> float:
-    """x must run from x0 to the rear limit (DPLSY, 50 kHz) and back to 0 (DSZR, ≤ 50 kHz)."""
+    """x must run from x0 to the rear limit (DPLSY, 50 kHz), back to the DOG's rear end
+    (DSZR, ≤ 50 kHz) and creep from there to 0."""
     up = (X_REAR_LIMIT_MM - x0_mm) * X_DIV_PLS_PER_MM / DPLSY_HZ
-    back = X_REAR_LIMIT_MM * X_DIV_PLS_PER_MM / ZERO_RETURN_HZ
-    return up + back
+    back = (X_REAR_LIMIT_MM - X_DOG_NEAR_MM) * X_DIV_PLS_PER_MM / ZERO_RETURN_HZ
+    return up + back + creep_s("x")
 
 
 def axis_lower_bound_s(case: str, axis: str) -> float:
@@ -119,18 +129,20 @@ def axis_lower_bound_s(case: str, axis: str) -> float:
     if axis == "x":
         return x_lower_bound_s(a0)
     ppd = pls_per_deg(axis)
-    dog_max = {"y": 2.88, "z": 1.8, "w": 4.8}[axis]
+    rear, front = DOG[axis]
     origin_limit = {"y": -86.8, "z": -61.125, "w": -153.0}[axis]
-    if axis == "w" and case == "on_dog":
-        # JOG + off the half-travel DOG first, at the 1PG's JOG speed
-        return (dog_max - a0) * ppd / W_JOG_HZ
-    if case == "on_dog":  # DSZR case B: off the DOG's far edge first, then creep back to 0
-        return dog_max * ppd / CREEP_HZ
-    if case == "beyond" and axis != "w":
-        # case C: to the origin-side limit, back past the DOG, creep back to 0
-        fast = ((a0 - origin_limit) + (dog_max - origin_limit)) * ppd / ZERO_RETURN_HZ
-        return fast + dog_max * ppd / CREEP_HZ
-    return a0 * ppd / ZERO_RETURN_HZ  # front, and w from its far limit: toward 0 at ≤ 50 kHz
+    if axis == "w":
+        if case == "on_dog":  # JOG + off the half-travel DOG first, at the 1PG's JOG speed
+            return (front - a0) * ppd / W_JOG_HZ
+        return a0 * ppd / ZERO_RETURN_HZ  # front, and w from its far limit: toward 0
+    if case == "on_dog":  # DSZR case B: off the DOG's front end, back through the DOG
+        fast = ((front - a0) + (front - rear)) * ppd / ZERO_RETURN_HZ
+    elif case == "beyond":  # case C: to the origin-side limit, past the DOG, back through it
+        fast = ((a0 - origin_limit) + (front - origin_limit) + (front - rear)) * ppd
+        fast /= ZERO_RETURN_HZ
+    else:  # front (and the far limit): toward the origin to the DOG's rear end
+        fast = (a0 - rear) * ppd / ZERO_RETURN_HZ
+    return fast + creep_s(axis)
 
 
 # ---- after homing: the registers and the machine --------------------------------------
@@ -154,11 +166,24 @@ def test_homing_stops_every_joint_on_its_z_phase(case: str, axis: str) -> None:
 
 
 @pytest.mark.parametrize("case", PASSING)
+def test_every_dszr_axis_stops_outside_its_dog_and_off_the_limits(case: str) -> None:
+    # docs/hardware.md#positioning-instructions (R): the stop is at the first Z phase past the
+    # DOG's rear end; the x front limit lies beyond the home. The wrist's 1PG counts from its
+    # half-travel cam's front end (#3 b13 = 0), so w stays on its cam.
+    cell = homing(case).cell
+    sw = cell.robot.switches()
+    for axis in ("x", "y", "z"):
+        assert (sw[axis].dog, sw[axis].limit_min, sw[axis].limit_max) == (False, False, False)
+    assert cell.memory.x[0o0] == 0 and cell.memory.x[0o2] == 0 and cell.memory.x[0o4] == 0
+    assert sw["w"].dog and not sw["w"].limit_min
+
+
+@pytest.mark.parametrize("case", PASSING)
 def test_homing_time_is_plausible(case: str) -> None:
     run = homing(case)
     lower = max(axis_lower_bound_s(case, a) for a in AXES)
-    # upper: creep through the whole DOG width (10 mm = 5000 pls at 1 kHz) and the ramps
-    assert lower <= run.time_s <= lower + 5.0 + 1.0
+    # upper: creep through the whole DOG too (0.4 pitch = 4000 pls at 1 kHz) and the ramps
+    assert lower <= run.time_s <= lower + 4.0 + 1.0
 
 
 @pytest.mark.parametrize("axis", AXES)

@@ -93,12 +93,15 @@ def test_a_stuck_limit_switch_shows_on_the_input_and_the_drive_then_frees() -> N
     assert alarm_code(cell) == 0
 
 
-def test_a_dog_stuck_off_is_seen_as_off_on_the_dog() -> None:
+def test_a_dog_stuck_on_is_seen_as_on_off_the_dog() -> None:
     cell = homed_cell()
     dog = cell.io.inputs["y_dog"].index
     cell.step(1)
-    assert cell.memory.x[dog]  # homing left y on its DOG
-    cell.robot.stick_switch("y", "dog", False)
+    assert not cell.memory.x[dog]  # homing left y past its DOG's rear end
+    cell.robot.stick_switch("y", "dog", True)
+    cell.step(1)
+    assert cell.memory.x[dog]
+    cell.robot.stick_switch("y", "dog", None)
     cell.step(1)
     assert not cell.memory.x[dog]
     with pytest.raises(StateError, match="robot: no switch y_door"):

@@ -114,20 +114,24 @@ def test_wrist_following_the_waist_keeps_the_heading() -> None:
 
 def test_default_switch_placement_suits_a_dszr_from_the_far_side() -> None:
     # FX3U DSZR defaults (docs/hardware.md#positioning-instructions): 50 kHz return, 1 kHz creep,
-    # 100 kHz per 100 ms.
+    # 100 kHz per 100 ms; it stops at the first Z phase past the DOG's rear end, which
+    # Mitsubishi advises about half a motor revolution before that Z phase.
     # Slowing 50 → 1 kHz takes 49 ms over (50,000 + 1,000)/2 × 0.049 = 1,249.5 pulses; at
-    # 50 kHz the motor lags the command by droop = v/Kp = 5 rev/s / 37 = 0.1351 rev.
+    # 50 kHz the motor lags the command by droop = v/Kp = 5 rev/s / 37 = 0.1351 rev, and a
+    # 10 ms scan sees the DOG up to 500 pulses (0.05 rev) late.
     lay = SwitchLayout.default(AXES)
     decel_rev = 1249.5 / 10000
     lag_rev = 5.0 / 37.0
+    late_rev = 0.05
     pitches = {"x": 20.0, "y": 360 / 50, "z": 360 / 80, "w": 360 / 30}
     for name, pitch in pitches.items():
         sw: AxisSwitches = getattr(lay, name)
-        far_rev = sw.dog_max / pitch
-        assert far_rev - lag_rev - decel_rev > 0.0  # creeping before joint 0 ...
-        assert far_rev < 1.0  # ... and no other Z-phase inside the DOG on the far side
-        assert sw.dog_min < 0.0 < sw.dog_max
-    assert (lay.x.dog_min, lay.x.dog_max) == pytest.approx((-2.0, 8.0))
+        near_rev, far_rev = sw.dog_min / pitch, sw.dog_max / pitch
+        assert near_rev == pytest.approx(0.5)  # rear end half a revolution before joint 0
+        assert far_rev - near_rev > lag_rev + late_rev + decel_rev  # creeping at the rear end
+        assert far_rev < 1.0  # the Z phase past the rear end is joint 0, not another one
+        assert sw.limit_min < 0.0  # the origin-side limit lies beyond the home
+    assert (lay.x.dog_min, lay.x.dog_max) == pytest.approx((10.0, 18.0))
     assert (lay.x.limit_min, lay.x.limit_max) == pytest.approx((-5.0, 1005.0))
     assert (lay.x.hard_min, lay.x.hard_max) == pytest.approx((-20.0, 1020.0))
 
@@ -137,9 +141,11 @@ def test_switch_states_follow_the_joint() -> None:
     at = {  # x in mm → (dog, front limit, rear limit)
         -4.0: (False, False, False),
         -6.0: (False, True, False),
-        -1.0: (True, False, False),
-        7.9: (True, False, False),
-        8.1: (False, False, False),
+        0.0: (False, False, False),
+        9.9: (False, False, False),
+        10.1: (True, False, False),
+        17.9: (True, False, False),
+        18.1: (False, False, False),
         1004.0: (False, False, False),
         1006.0: (False, False, True),
     }
@@ -205,8 +211,8 @@ def test_restore_recomputes_the_switches() -> None:
     snap = r.snapshot()
     r.set_motor_positions(round(1006.0 / 20.0 * N), 0, 0, 0)
     assert r.switches()["x"].limit_max
-    r.restore(snap)  # back at 0 mm: on the DOG, no limit
-    assert (r.switches()["x"].dog, r.switches()["x"].limit_max) == (True, False)
+    r.restore(snap)  # back at 0 mm: off the DOG (home is past its rear end), no limit
+    assert (r.switches()["x"].dog, r.switches()["x"].limit_max) == (False, False)
 
 
 def test_bad_switch_layout_is_refused() -> None:

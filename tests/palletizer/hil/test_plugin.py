@@ -19,7 +19,7 @@ QUIET = ("-p", "no:cacheprovider", "-p", "no:asyncio", "-p", "no:hypothesispytes
 HEADER = """
 import pytest
 
-QUICK = {"x_mm": 1000.0, "y_deg": 4.0, "z_deg": 2.5, "w_deg": 6.0}
+QUICK = {"x_mm": 1000.0, "y_deg": 10.0, "z_deg": 6.5, "w_deg": 6.0}
 """
 
 
@@ -47,7 +47,7 @@ def test_estop_mid_move(plc, faults, expect):
     plc.start_move([300_000, 0, 0, 0], [60_000, 0, 0, 0])
     faults.after(0.5, "estop")
     met = expect(alarm="emergency stop", within_s=0.6)
-    assert 12.0 < met < 12.2
+    assert 16.5 < met < 17.2  # homing from QUICK (x: 1000 mm at 50 kHz, 18 mm of creep), + 0.5 s
     expect(flag="st_moving", value=False, within_scans=1)
 
 @pytest.mark.cell(start=QUICK)

@@ -25,8 +25,8 @@ EXAMPLES = Path(__file__).resolve().parents[3] / "examples" / "scenarios"
 QUICK = '''cell_extra = """
 [start]
 x_mm = 1000.0
-y_deg = 4.0
-z_deg = 2.5
+y_deg = 10.0
+z_deg = 6.5
 w_deg = 6.0
 """'''
 
