@@ -25,7 +25,7 @@ from typing import Final
 from cellspec.errors import PalletizerError
 from emulator.signals import LineSignal
 
-VERSION: Final = 1
+VERSION: Final = 2  # 2: DriveInterval levels b2-b3 carry the lines' zero_stop
 """The field link's version, exchanged in Hello/Welcome; a mismatch is refused."""
 MAX_FRAME_BYTES: Final = 1 << 24  # a snapshot is the largest frame (~100 kB)
 AXES: Final = ("x", "y", "z", "w")
@@ -205,7 +205,8 @@ def drive_interval_bytes(
     """encode(DriveInterval(...)) without building the frame object (the per-interval path)."""
     return _DRIVE_INTERVAL_FRAME.pack(
         _DRIVE_INTERVAL.size + 1, T_DRIVE_INTERVAL, axis, seq, now_ns, dt_ns,
-        _TERMINAL_BITS[terminals], pp.pulses, np.pulses, pp.level | np.level << 1,
+        _TERMINAL_BITS[terminals], pp.pulses, np.pulses,
+        pp.level | np.level << 1 | (pp.zero_stop or np.zero_stop) << 2,
     )  # fmt: skip
 
 
@@ -265,8 +266,8 @@ def decode_body(kind: int, body: bytes) -> Frame:
             now,
             dt,
             _TERMINALS[term],
-            LineSignal(pp, bool(levels & 1)),
-            LineSignal(np, bool(levels & 2)),
+            LineSignal(pp, bool(levels & 1), levels >> 2 & 3),
+            LineSignal(np, bool(levels & 2), levels >> 2 & 3),
         )
     if kind == T_DRIVE_STATE:
         axis, seq, outs, pos = _DRIVE_STATE.unpack(body)

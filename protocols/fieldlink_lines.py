@@ -55,6 +55,14 @@ LINES: Final = (
         "{a}_sign",
         "sign (direction) line (w: the 1PG's RP)",
     ),
+    FieldLine(
+        "zero stop",
+        _DRIVE_IN,
+        "levels b2-b3",
+        "-",
+        "the pulses stop at this drive's Z phase inside the interval (1; 2: with the clear "
+        "signal), an interrupt-timed zero signal",
+    ),
     FieldLine("OP", _DRIVE_OUT, "outputs b0", "{a}_zero", "encoder Z phase (w: to the 1PG's PG0)"),
     FieldLine("INP", _DRIVE_OUT, "outputs b1", "{a}_inp", "in position"),
     FieldLine("ALM", _DRIVE_OUT, "outputs b2", "{a}_alm", "no alarm (normally closed)"),

@@ -59,7 +59,10 @@ class DriveStation:
             son, lsp, lsn, em2, res, cr = terminals
             self.drive.set_inputs(son=son, lsp=lsp, lsn=lsn, em2=em2, res=res, cr=cr)
             self.last_inputs = terminals
-        self.drive.advance(dt_ns, pp, np)
+        if pp.zero_stop or np.zero_stop:  # the PLC stops these pulses at the Z phase
+            self.drive.advance_to_zero_stop(dt_ns, pp, np)
+        else:
+            self.drive.advance(dt_ns, pp, np)
 
 
 class MechanicsStation:

@@ -78,6 +78,8 @@ class PlcSide:
         self._axis_lines = tuple(
             (self.io.channel(a), outs[f"{a}_sign"].index) for a in ("x", "y", "z")
         )
+        for a in ("x", "y", "z"):  # each drive's OP is an interrupt input of the FX3U
+            self.pulse_outputs.wire_zero_signal(self.io.channel(a), ins[f"{a}_zero"])
         self._input_key: tuple[Any, ...] = ()  # what _terminals were made from
         self._terminals: tuple[Terminals, Terminals, Terminals, Terminals] = ((),) * 4  # type: ignore[assignment]
 

@@ -44,6 +44,36 @@ def z_window_hit(lo: float, hi: float) -> bool:
     return k * ENCODER_PULSES_PER_REV + Z_PHASE_WIDTH_ENC > lo
 
 
+def z_entry(p0: float, c0: float, v: float, t: float, kp: float, wmax: float) -> float | None:
+    """The first time in (0, t] at which the shaft, at p0 and following (`follow`) a command
+    that starts at c0 and moves at v, touches a Z-phase window it was not in at the start; None
+    if it reaches none in the interval. The swept span is the one advance() tests for OP;
+    bisection to well under a nanosecond."""
+    e0 = c0 - p0
+    if z_window_hit(p0, p0):
+        return None  # already in a window: no entry (the signal is ON already)
+
+    def touched(tau: float) -> bool:
+        e1, _, turn = follow(e0, v, tau, kp, wmax)
+        p1 = c0 + v * tau - e1
+        lo, hi = (p0, p1) if p0 <= p1 else (p1, p0)
+        if turn >= 0.0:
+            turn_pos = c0 + v * turn
+            lo, hi = min(lo, turn_pos), max(hi, turn_pos)
+        return z_window_hit(lo, hi)
+
+    if not touched(t):
+        return None
+    lo_t, hi_t = 0.0, t
+    for _ in range(48):  # t ≤ 0.1 s: 0.1 / 2^48 s is far below a nanosecond
+        mid = (lo_t + hi_t) / 2.0
+        if touched(mid):
+            hi_t = mid
+        else:
+            lo_t = mid
+    return hi_t
+
+
 def coast(s: DriveCore, t: float, p0: float, decel_enc_s2: float) -> float:
     """Servo off: the shaft decelerates at max speed / PC51 to a stop (docs/drive.md).
     Updates s.speed_enc_s and s.position_f; returns the position after t seconds."""

@@ -23,7 +23,7 @@ from typing import Any
 
 from cellspec.errors import DeviceError, ParameterError, StateError
 from emulator.drive.lines import FILTER_LIMIT_PPS, decode_lines, line_decoder, pa13_filter_pps
-from emulator.drive.motion import coast, follow, z_window_hit
+from emulator.drive.motion import coast, follow, z_entry, z_window_hit
 from emulator.drive.params import (
     AL_COMMAND_FREQUENCY,
     AL_ERROR_EXCESSIVE,
@@ -49,7 +49,7 @@ from emulator.drive.state import (
     parse_snapshot,
     snapshot_data,
 )
-from emulator.signals import LineSignal
+from emulator.signals import ZERO_STOP_CLEAR, LineSignal
 
 __all__ = [
     "AL_COMMAND_FREQUENCY",
@@ -223,6 +223,45 @@ class MRJ4A(DriveStateMachine):
         # Still servo on, the command at c1: the outputs as outputs() would work them out.
         inp = abs(c1 - floor(p1 + 0.5)) * self._cdv <= self._inp_limit
         self._out = (op, inp, s.alarm is None, True)
+
+    def advance_to_zero_stop(self, dt_ns: int, pp: LineSignal, np: LineSignal) -> None:
+        """advance() for an interval whose pulse generator stops at this drive's Z phase (the
+        lines' zero_stop, emulator/signals.py; docs/drive.md "Outputs"). Where the shaft, as
+        advance() would move it, enters a Z window inside the interval (the first time,
+        `z_entry`), only the pulses before that moment arrive (the interval's pulses spread
+        evenly, as advance() takes them), the clear signal acts there with ZERO_STOP_CLEAR
+        (droop dropped, as a CR edge; CR then reads ON), the rest of the interval carries no
+        pulses, and OP is ON for the interval. Without an entry: advance() as it is."""
+        t_ns = self._z_entry_ns(dt_ns, pp, np)
+        if t_ns is None:
+            self.advance(dt_ns, pp, np)
+            return
+        head_pp = LineSignal(pp.pulses * t_ns // dt_ns, pp.level)
+        head_np = LineSignal(np.pulses * t_ns // dt_ns, np.level)
+        self.advance(t_ns, head_pp, head_np)
+        if ZERO_STOP_CLEAR in (pp.zero_stop, np.zero_stop) and self._s.state is _SERVO_ON:
+            self._follow_feedback()
+            self._in.cr = True  # the clear output is ON from here (no second edge)
+        if t_ns < dt_ns:
+            self.advance(dt_ns - t_ns, LineSignal(0, pp.level), LineSignal(0, np.level))
+        self._s.op = True  # the interrupt saw the Z phase in this interval
+        self._out = None
+
+    def _z_entry_ns(self, dt_ns: int, pp: LineSignal, np: LineSignal) -> int | None:
+        """When (ns into the interval, 1..dt_ns) the shaft would first enter a Z window if it
+        followed these lines over dt_ns; None if it would not, or if it does not follow freely
+        (servo off, blocked, at a stroke end)."""
+        s, i = self._s, self._in
+        if s.state is not _SERVO_ON or s.blocked or not (i.lsp and i.lsn) or dt_ns <= 0:
+            return None
+        fwd, rev, _ = self._decode(s.pp_level, s.np_level, pp, np)
+        c0 = s.cmd_base_enc + s.cmd_num // self._cdv
+        c1 = s.cmd_base_enc + (s.cmd_num + (fwd - rev) * self._gear_step) // self._cdv
+        t = dt_ns * 1e-9
+        hit = z_entry(s.position_f, c0, (c1 - c0) / t, t, self._kp, self._wmax)
+        if hit is None:
+            return None
+        return min(dt_ns, max(1, math.ceil(hit * 1e9)))
 
     def _command_count(self, pp: LineSignal, np: LineSignal) -> int:
         """The net command count of an interval in which something arrived (the PA13 line

@@ -76,7 +76,7 @@ from emulator.pulse_unit.bfm import (
     default_bfm,
     error_code,
 )
-from emulator.signals import IDLE, LineSignal
+from emulator.signals import IDLE, ZERO_STOP_CLEAR, LineSignal
 
 # The BFM table moved to emulator.pulse_unit.bfm; these names stay importable from here.
 __all__ = ["DEFAULTS", "FX2N1PG", "MODEL_CODE", "Operation", "ZeroPhase", "error_code"]
@@ -84,6 +84,10 @@ __all__ = ["DEFAULTS", "FX2N1PG", "MODEL_CODE", "Operation", "ZeroPhase", "error
 _DIRECTION_ON = LineSignal(0, True)
 # The 1PG's CLR output after a zero return: a 20 ms pulse to the drive's CR input (R).
 CLR_PULSE_NS = 20_000_000
+
+
+def _zero_stop(line: LineSignal) -> LineSignal:
+    return LineSignal(line.pulses, line.level, ZERO_STOP_CLEAR)
 
 
 class Operation(Enum):
@@ -321,12 +325,26 @@ class FX2N1PG:
         if not profile.busy and self.operation is not _OP_NONE:
             self._end_operation()
         if bfm[BFM_PARAMETERS] & P_PLS_DIR:  # pulses on FP, direction level on RP
-            return pulse_line(pulses), _DIRECTION_ON if self.direction_level else IDLE
-        if not pulses:
-            return _REST
-        if self.direction_level:  # FP/RP: forward pulses on FP, reverse on RP
-            return pulse_line(pulses), IDLE
-        return IDLE, pulse_line(pulses)
+            lines = pulse_line(pulses), _DIRECTION_ON if self.direction_level else IDLE
+        elif not pulses:
+            lines = _REST
+        elif self.direction_level:  # FP/RP: forward pulses on FP, reverse on RP
+            lines = pulse_line(pulses), IDLE
+        else:
+            lines = IDLE, pulse_line(pulses)
+        if self.operation is _OP_ZERO_RETURN and self._last_count_due():
+            return _zero_stop(lines[0]), _zero_stop(lines[1])
+        return lines
+
+    def _last_count_due(self) -> bool:
+        """A zero return counting its last PG0 signal: PG0 is counted in hardware, so the
+        pulses stop inside the interval at that signal, the CLR output with them (the lines'
+        zero_stop, emulator/signals.py)."""
+        return (
+            self.zero_phase is ZeroPhase.COUNTING
+            and not self.aborted
+            and self.zero_count + 1 >= self.bfm[BFM_ZERO_SIGNAL_COUNT]
+        )
 
     def _carry_address(self, low: int) -> None:
         """The current address after a move whose new low word `low` left 0..0xFFFF."""

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from emulator.cell.wiring import INPUT_SIGNALS, OUTPUT_SIGNALS
-from emulator.signals import LineSignal
+from emulator.signals import ZERO_STOP_CLEAR, LineSignal
 from protocols.fieldlink import (
     VERSION,
     DriveInterval,
@@ -63,6 +63,22 @@ DRIVE_STATE_HEX = "0000000f1100000000070efffffffffffffffb"
 def test_drive_interval_encodes_to_the_documented_bytes_and_back() -> None:
     assert encode(DRIVE_INTERVAL).hex() == DRIVE_INTERVAL_HEX
     assert FrameReader().feed(bytes.fromhex(DRIVE_INTERVAL_HEX)) == [DRIVE_INTERVAL]
+
+
+def test_a_zero_stop_rides_in_levels_bits_2_and_3() -> None:
+    # an armed DSZR's line with the clear signal (zero stop 2): levels = b1 (NP ON) | 2 << 2
+    frame = DriveInterval(
+        0,
+        8,
+        4_000_000,
+        1_000_000,
+        (True, True, True, True, False, False),
+        LineSignal(1, False, ZERO_STOP_CLEAR),
+        LineSignal(0, True, ZERO_STOP_CLEAR),
+    )
+    data = encode(frame)
+    assert data.hex()[-2:] == "0a"
+    assert FrameReader().feed(data) == [frame]
 
 
 def test_drive_state_encodes_to_the_documented_bytes_and_back() -> None:

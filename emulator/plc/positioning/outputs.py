@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from cellspec.devices import DeviceRef
 from cellspec.errors import DeviceError, StateError
 from emulator.plc.devices import DeviceMemory
 from emulator.plc.ports import PositioningRequest, PositioningResult
@@ -33,6 +34,7 @@ from emulator.plc.positioning.devices import (
     M_FORWARD_LIMIT,
     M_REVERSE_LIMIT,
     M_STOP,
+    M_ZERO_REVERSE,
     MAX_FREQ_HZ,
     MAX_TARGET_PLS,
     MIN_FREQ_HZ,
@@ -64,12 +66,13 @@ from emulator.plc.positioning.variable_speed import (
 )
 from emulator.plc.positioning.zero_return import (
     Phase,
+    ZeroReturn,
     start_zero_return,
     step_zero_return,
     zero_return_setup,
 )
 from emulator.profile import Ramp, pulse_line
-from emulator.signals import IDLE, LineSignal
+from emulator.signals import IDLE, ZERO_STOP, ZERO_STOP_CLEAR, LineSignal
 
 __all__ = ["PulseOutputs"]
 
@@ -106,6 +109,14 @@ class PulseOutputs:
         self._keys: dict[int, KeyState] = {}
         self._any_in_use = False
         self._clear = ClearSignals(memory.y)
+        self._zero_wired: list[DeviceRef | None] = [None] * CHANNELS
+
+    def wire_zero_signal(self, n: int, device: DeviceRef) -> None:
+        """`device` (an X input) carries the Z phase of the drive that Y00n pulses: a DSZR on
+        Y00n whose zero-phase operand is `device` then stops inside the interval, at that
+        drive's Z phase (an interrupt input, docs/hardware.md#positioning-instructions; the
+        line's zero_stop). Unwired, the zero input is the X image's, read once a scan."""
+        self._zero_wired[n] = device
 
     # ---- power ----
     def init_defaults(self) -> None:
@@ -332,7 +343,24 @@ class PulseOutputs:
                 ch.outcome = _COMPLETE  # the last pulse of the move: normal end
             if ch.outcome is not _RUNNING:
                 self._update_flags(n, ch)
+        zr = ch.zero_return
+        if zr is not None and zr.phase is Phase.ARMED and ch.outcome is _RUNNING:
+            return self._zero_stop_line(n, zr, pulses, mb)
         return pulse_line(pulses)
+
+    def _zero_stop_line(self, n: int, zr: ZeroReturn, pulses: int, mb: int) -> LineSignal:
+        """An armed DSZR's interval: its pulses stop at the zero signal inside the interval
+        when that signal is the receiving drive's Z phase (wire_zero_signal) read as wired
+        (M8346 OFF); the clear signal with it when M8341 is ON."""
+        wired = self._zero_wired[n]
+        m = self._m
+        if (
+            wired is None
+            or (wired.kind, wired.index) != (zr.zero_table, zr.zero_index)
+            or m[mb + M_ZERO_REVERSE]
+        ):
+            return pulse_line(pulses)
+        return LineSignal(pulses, False, ZERO_STOP_CLEAR if m[mb + M_CLEAR_ENABLE] else ZERO_STOP)
 
     def _step_zero_return(self, n: int, ch: Channel, mb: int) -> None:
         """One scan of a running DSZR (before its pulses)."""

@@ -10,7 +10,7 @@ import pytest
 
 from cellspec.errors import DeviceError
 from emulator.pulse_unit.fx2n_1pg import FX2N1PG
-from emulator.signals import LineSignal
+from emulator.signals import ZERO_STOP_CLEAR, LineSignal
 
 MS = 1_000_000
 READY, FORWARD, ZERO_DONE, ERROR, DONE = 1, 2, 4, 16, 32
@@ -243,3 +243,32 @@ def test_zero_return_with_no_zero_signals_stops_at_the_dog_front_end() -> None:
             break
     assert pg.read_bfm(28) & ZERO_DONE
     assert 999 <= p <= 1000 and _read32(pg, 26) == 0
+
+
+def test_the_last_zero_point_signal_due_arms_the_zero_stop_on_the_lines() -> None:
+    # PG0 is counted in hardware: while the signal that ends the count is due, FP and RP carry
+    # ZERO_STOP_CLEAR (the drive stops the pulses and clears its droop at its Z phase); before
+    # it (fast, decelerating, the first of #12 = 2 signals), and after the stop, they do not.
+    # b13 = 1: the count starts at the DOG's rear end (DSZR's rule), here 100500 going down.
+    pg = FX2N1PG()
+    pg.write_bfm(3, 1 << 8 | 1 << 13)
+    _write32(pg, 9, 20_000)
+    pg.write_bfm(12, 2)
+    pg.write_bfm(25, 1 << 6)
+    p, armed_at, count_started = 300_000, [], False
+    for _ in range(20_000):
+        dog = 100_500 <= p <= 101_500
+        fp, rp = pg.advance(MS, dog=dog, pg0=p % 1000 < 3)
+        count_started = count_started or (p < 100_500)
+        assert fp.zero_stop == rp.zero_stop
+        if fp.zero_stop:
+            assert fp.zero_stop == ZERO_STOP_CLEAR and count_started
+            armed_at.append(p)
+        p += fp.pulses if rp.level else -fp.pulses
+        if pg.read_bfm(28) & READY:
+            break
+    assert pg.read_bfm(28) & ZERO_DONE
+    assert 99_001 <= p <= 99_002  # two signals from the rear end: 100002, then 99002
+    # armed from the interval whose start counted the first signal (100002) until the stop
+    assert max(armed_at) == 100_002 and min(armed_at) > 99_001
+    assert pg.advance(MS, dog=False, pg0=False)[0].zero_stop == 0

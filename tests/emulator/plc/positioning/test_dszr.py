@@ -19,10 +19,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import pytest
+
 from cellspec.devices import parse_device
 from emulator.plc.devices import DeviceMemory
 from emulator.plc.ports import PositioningRequest, PositioningResult
 from emulator.plc.positioning.outputs import PulseOutputs
+from emulator.signals import ZERO_STOP, ZERO_STOP_CLEAR
 
 MS = 1_000_000
 DOG = (100_500, 101_500)
@@ -224,3 +227,42 @@ def test_contact_off_during_zero_return_decelerates_without_complete() -> None:
         po.advance(MS)
     assert not any(r.complete or r.abnormal for r in _home_partial + results)
     assert mem.m[8340] == 0 and po.current_value(0) != 0
+
+
+@pytest.mark.parametrize(
+    ("wired", "clear", "reverse", "expected"),
+    [
+        ("X001", True, False, ZERO_STOP_CLEAR),  # the drive's OP, M8341 ON: stop and clear
+        ("X001", False, False, ZERO_STOP),  # M8341 OFF: stop only
+        ("X003", True, False, 0),  # another drive's OP: the X image, once a scan
+        (None, True, False, 0),  # not wired (a bare PulseOutputs)
+        ("X001", True, True, 0),  # M8346: the zero logic reversed, not the OP's rising edge
+    ],
+)
+def test_an_armed_return_stops_at_the_wired_zero_signal_inside_the_interval(
+    wired: str | None, clear: bool, reverse: bool, expected: int
+) -> None:
+    # docs/hardware.md#positioning-instructions: the zero signal is an interrupt input; only
+    # once the DOG's rear end is passed (armed) do the lines carry the zero stop
+    mem, po, axis = _setup(101_700)
+    if wired is not None:
+        po.wire_zero_signal(0, parse_device(wired))
+    mem.m[8341] = int(clear)
+    mem.m[8346] = int(reverse)
+    marks: dict[str, set[int]] = {"before": set(), "after": set()}
+    for _ in range(5_000):
+        axis.inputs(mem)
+        mem.x[1] = mem.x[1] != reverse  # keep the zero input's meaning under M8346
+        result = po.execute(1, REQ, True)
+        if result.complete or result.abnormal:
+            break
+        if result.direction is not None:
+            axis.direction_line = result.direction
+        line = po.advance(MS)[0]
+        if mem.m[8340]:  # still running (not the interval that stopped at the signal)
+            marks["after" if axis.position < DOG[0] else "before"].add(line.zero_stop)
+        n = line.pulses
+        axis.position += n if axis.direction_line else -n
+    assert result.complete
+    assert marks["before"] == {0}
+    assert marks["after"] == {expected}
