@@ -18,9 +18,11 @@ docs/hardware.md#positioning-instructions (DSZR row, R), the paper's section 3 (
 
 This is the one place of the rule: `PulseOutputs` calls `start_zero_return` and
 `step_zero_return`. The DOG and zero inputs are sampled once per scan (the X image), at the
-start of the next `advance`. A reversal waits one interval with no pulses so the program can
-copy the new direction operand to its direction output before the first pulse of the new
-direction.
+start of the next `advance`; while ARMED, a zero signal wired as an interrupt input also stops
+the pulses inside the interval, at the drive's Z phase (`PulseOutputs.wire_zero_signal`, the
+line's zero_stop), and its edge in the X image then ends the instruction. A reversal waits one
+interval with no pulses so the program can copy the new direction operand to its direction
+output before the first pulse of the new direction.
 """
 
 from __future__ import annotations
