@@ -7,8 +7,9 @@
 
 Lockstep: the same job (home, then N boxes with the HMI's job runner over hmi.links.LockstepLink) on
 the in-process Cell, then with the PLC half here and the field as real `palletizer` service
-processes on loopback TCP: five (four drives, the mechanics: two round trips per interval) and
-one (`mechanics --drives x,y,z,w`: one round trip); each must end in the in-process cell's
+processes on loopback TCP: five (four drives, the mechanics: one round trip per interval to
+the drives, a second to the mechanics only where its answer is not known in advance) and one
+(`mechanics --drives x,y,z,w`: one round trip); each must end in the in-process cell's
 snapshot hash. Paced: the PLC half at 1x real time against the five services, homing, then
 standing; per scan, how late it started against its due wall time (p50/p99/max).
 The machine's other load counts in every figure: compare the ratios of one run.
@@ -55,10 +56,12 @@ def lockstep(boxes: int) -> None:
             linked.close()
         sim = linked.now_ns / 1e9
         same = "bit-identical" if got == want else f"DIFFERENT hash {got}"
+        waits = linked.linked.master.mechanics_waits
         print(
             f"field link, {name:15s} {sim:8.3f} s simulated in {wall:7.2f} s: "
             f"{sim / wall:6.1f}x real time ({base * wall / sim:5.1f}x slower than in-process; "
-            f"{wall / linked.scans * 1e6:6.0f} us per interval; {same})"
+            f"{wall / linked.scans * 1e6:6.0f} us per interval; {same}; "
+            f"mechanics answer waited for in {waits} of {linked.scans} intervals)"
         )
 
 

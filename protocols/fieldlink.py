@@ -9,10 +9,13 @@ A frame is a 4-byte big-endian length (of what follows), a 1-byte type and a fix
 DriveInterval (its input terminals for the interval, and what its PP/NP lines carried: a
 LineSignal each, pulse count and rest level) and gets one DriveState (its outputs and shaft
 position at the interval's end); then it sends the mechanics one MechInterval (the four shafts,
-the gripper solenoid) and gets one MechState (the switches, the gripper sensor). Timing inside
-an interval is the LineSignal's rule (emulator/signals.py): the interval starts at `now_ns` and
-lasts `dt_ns`; a rest-level change happens at its start, before its pulses; every input is
-sampled at its start. The lines themselves are declared once, in protocols/fieldlink_lines.py,
+the gripper solenoid) and gets one MechState (the switches, the gripper sensor, the shaft
+bands inside which no switch changes). Timing inside an interval is the LineSignal's rule
+(emulator/signals.py): the interval starts at `now_ns` and lasts `dt_ns`; a rest-level change
+happens at its start, before its pulses; the pulses are spread evenly over it (the drive's
+command moves at count / dt_ns); every input is sampled at its start. No pulse timestamps:
+the in-process cell gives its drives nothing more either (docs/services.md, "Timing inside
+the interval"). The lines themselves are declared once, in protocols/fieldlink_lines.py,
 against the cell's wiring table (emulator/cell/wiring.py).
 """
 
@@ -25,9 +28,13 @@ from typing import Final
 from cellspec.errors import PalletizerError
 from emulator.signals import LineSignal
 
-VERSION: Final = 1
-"""The field link's version, exchanged in Hello/Welcome; a mismatch is refused."""
+VERSION: Final = 2
+"""The field link's version, exchanged in Hello/Welcome; a mismatch is refused. Version 2:
+MechState carries the shaft bands inside which the switches cannot change."""
 MAX_FRAME_BYTES: Final = 1 << 24  # a snapshot is the largest frame (~100 kB)
+I64_MIN: Final = -(1 << 63)
+I64_MAX: Final = (1 << 63) - 1
+"""A band without a switch point below (above) it: the open ends, as i64."""
 AXES: Final = ("x", "y", "z", "w")
 MECHANICS: Final = "mechanics"
 DEVICES: Final = (*AXES, MECHANICS)
@@ -104,13 +111,17 @@ class MechInterval:
 
 @dataclass(frozen=True, slots=True)
 class MechState:
-    """Mechanics → master: per axis (dog, limit_min, limit_max), the gripper sensor, and how
-    many boxes have been put down so far."""
+    """Mechanics → master: per axis (dog, limit_min, limit_max), the gripper sensor, how many
+    boxes have been put down so far, and per axis the band [lo, hi) of shaft positions (enc)
+    inside which no switch changes (emulator/mechanics/robot.py `switch_bands`): while every
+    shaft stays in its band and the gripper command equals the sensor, the next MechState is
+    this one again, so the master need not wait for it (docs/services.md, "Each interval")."""
 
     seq: int
     switches: tuple[tuple[bool, bool, bool], ...]
     gripper_closed: bool
     placed: int
+    bands: tuple[tuple[int, int], ...] = ((I64_MIN, I64_MAX),) * 4
 
 
 @dataclass(frozen=True, slots=True)
@@ -148,7 +159,7 @@ _WELCOME = struct.Struct(">HQ4q")  # version, now_ns, four shafts
 _DRIVE_INTERVAL = struct.Struct(">BIQIBIIB")  # axis, seq, now, dt, terminals, pp, np, levels
 _DRIVE_STATE = struct.Struct(">BIBq")  # axis, seq, outputs, position_enc
 _MECH_INTERVAL = struct.Struct(">IQI4qB")  # seq, now, dt, shafts, flags (b0 grip, b1 local)
-_MECH_STATE = struct.Struct(">IHBI")  # seq, switches, gripper_closed, placed
+_MECH_STATE = struct.Struct(">IHBI8q")  # seq, switches, gripper_closed, placed, bands
 _FIXED = {
     T_HELLO: _HELLO.size,
     T_WELCOME: _WELCOME.size,
@@ -236,7 +247,8 @@ def encode(frame: Frame) -> bytes:
         kind = T_MECH_INTERVAL
     elif isinstance(frame, MechState):
         switches = _SWITCH_BITS[frame.switches]
-        body = _MECH_STATE.pack(frame.seq, switches, frame.gripper_closed, frame.placed)
+        bands = [v for band in frame.bands for v in band]
+        body = _MECH_STATE.pack(frame.seq, switches, frame.gripper_closed, frame.placed, *bands)
         kind = T_MECH_STATE
     elif isinstance(frame, Hello):
         unknown = set(frame.devices) - set(DEVICES)
@@ -275,8 +287,9 @@ def decode_body(kind: int, body: bytes) -> Frame:
         seq, now, dt, x, y, z, w, flags = _MECH_INTERVAL.unpack(body)
         return MechInterval(seq, now, dt, (x, y, z, w), bool(flags & 1), bool(flags & 2))
     if kind == T_MECH_STATE:
-        seq, sw, closed, placed = _MECH_STATE.unpack(body)
-        return MechState(seq, _SWITCHES[sw], bool(closed), placed)
+        seq, sw, closed, placed, *b = _MECH_STATE.unpack(body)
+        bands = ((b[0], b[1]), (b[2], b[3]), (b[4], b[5]), (b[6], b[7]))
+        return MechState(seq, _SWITCHES[sw], bool(closed), placed, bands)
     if kind == T_HELLO:
         version, bits = _HELLO.unpack(body)
         if bits >> len(DEVICES) or not bits:

@@ -3,7 +3,10 @@
 The master listens (TCP or a Unix socket); each field service connects, says Hello with its
 version and devices, and is welcomed with the shafts' positions and the virtual time, then
 reports its lines once. Per interval `interval()` sends every drive its DriveInterval, waits
-for the DriveStates, then sends the mechanics its MechInterval and waits for the MechState.
+for the DriveStates, then sends the mechanics its MechInterval and waits for the MechState,
+unless that answer is known already: every shaft inside the band the mechanics last reported
+and the gripper command equal to its sensor (then the MechState can only repeat the last one;
+such intervals are sent FLUSH_INTERVALS at a time and their answers checked off as they come).
 A station that closes, breaks the protocol, or does not answer within `reply_timeout_s` is a
 dead device from then on: its connection is closed (a late answer is never applied, no
 interval is sent twice) and its drive reads as unpowered (no RD, no INP, ALM open); only a
@@ -17,6 +20,7 @@ import contextlib
 import json
 import logging
 import os
+from collections import deque
 from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any
@@ -46,6 +50,11 @@ from protocols.fieldlink import (
 log = logging.getLogger(__name__)
 HELLO_TIMEOUT_S = 5.0
 STOPPING = "master stopping"
+FLUSH_INTERVALS = 16
+"""Mechanics intervals whose answer is known are sent this many at a time (R, ours)."""
+MAX_OWED = 8 * FLUSH_INTERVALS
+"""Unanswered mechanics intervals before the master waits for the mechanics to catch up."""
+Bands = tuple[tuple[int, int], ...]
 
 
 class _Station(asyncio.Protocol):
@@ -60,6 +69,8 @@ class _Station(asyncio.Protocol):
         self.joined = False  # hello accepted
         self.join_due = 0  # join reports still due (one per device, seq 0)
         self.awaiting = 0  # replies still due for the current exchange
+        self.owed: deque[int] = deque()  # mechanics intervals sent without waiting (seqs)
+        self.owed_since = 0.0  # loop time of the last progress on `owed`
         self.snapshot: asyncio.Future[str] | None = None
         self.alive = True
         self.hello_timer: asyncio.TimerHandle | None = None
@@ -136,12 +147,16 @@ class FieldMaster:
         self.now_ns = 0
         self.seq = 0
         self.deaths = 0
+        self.mechanics_waits = 0  # intervals whose mechanics answer had to be waited for
         self._owner: dict[str, _Station] = {}
         self._server: asyncio.Server | None = None
         self._done: asyncio.Future[None] | None = None
         self._current: tuple[_Station, ...] = ()
         self._last_switches: object = None
         self._joined = asyncio.Event()
+        self._bands: Bands | None = None  # the mechanics' last reported shaft bands
+        self._buffer: list[bytes] = []  # mechanics intervals with a known answer, not sent
+        self._buffer_seqs: list[int] = []
 
     # ---- lifetime ----
     async def __aenter__(self) -> FieldMaster:
@@ -216,6 +231,15 @@ class FieldMaster:
             return
         if not isinstance(f, DriveState | MechState):
             raise FieldLinkError(f"{st.name}: unexpected {type(f).__name__}")
+        if st.owed and isinstance(f, MechState):  # answers to intervals sent without waiting
+            if f.seq != st.owed[0]:
+                raise FieldLinkError(f"{st.name}: answer for interval {f.seq}, not asked")
+            st.owed.popleft()
+            st.owed_since = asyncio.get_running_loop().time()
+            self._take_mechanics(st, f)
+            if not st.owed:
+                self._check_done()
+            return
         # only the interval asked, only once (seq 0: a device's one join report)
         if f.seq != self.seq if f.seq else not st.join_due:
             raise FieldLinkError(f"{st.name}: answer for interval {f.seq}, not asked")
@@ -228,14 +252,7 @@ class FieldMaster:
             image.outputs[axis] = f.outputs
             image.shafts_enc[axis] = f.position_enc
         else:
-            if MECHANICS not in st.devices:
-                raise FieldLinkError(f"{st.name}: mechanics state, not its device")
-            sw = f.switches
-            if sw != self._last_switches:  # (the same SwitchStates objects while unchanged)
-                self._last_switches = sw
-                image.switches = tuple(SwitchStates(*s) for s in sw)  # type: ignore[assignment]
-            image.gripper_closed = f.gripper_closed
-            image.placed = f.placed
+            self._take_mechanics(st, f)
         if f.seq:
             st.awaiting -= 1
             if not st.awaiting:
@@ -247,12 +264,29 @@ class FieldMaster:
                     image.alive[d] = True
                 self._joined.set()
 
+    def _take_mechanics(self, st: _Station, f: MechState) -> None:
+        if MECHANICS not in st.devices:
+            raise FieldLinkError(f"{st.name}: mechanics state, not its device")
+        image = self.image
+        sw = f.switches
+        if sw != self._last_switches:  # (the same SwitchStates objects while unchanged)
+            self._last_switches = sw
+            image.switches = tuple(SwitchStates(*s) for s in sw)  # type: ignore[assignment]
+        image.gripper_closed = f.gripper_closed
+        image.placed = f.placed
+        self._bands = f.bands
+
     def _drop(self, st: _Station, why: str) -> None:
         """The station is gone: its devices are dead until a new connection."""
         if not st.alive:
             return
         st.alive = False
         st.awaiting = 0
+        st.owed.clear()
+        if MECHANICS in st.devices:
+            self._bands = None
+            self._buffer.clear()
+            self._buffer_seqs.clear()
         self.deaths += 1
         level = logging.INFO if why == STOPPING else logging.WARNING
         log.log(level, "field link: %s lost (%s): dead from t=%d ns", st.name, why, self.now_ns)
@@ -270,13 +304,16 @@ class FieldMaster:
 
     def _check_done(self) -> None:
         done = self._done
-        if done is not None and not done.done() and all(not s.awaiting for s in self._current):
+        if done is None or done.done():
+            return
+        if all(not s.awaiting and not s.owed for s in self._current):
             done.set_result(None)
 
     # ---- the exchange ----
     async def interval(self, now_ns: int, dt_ns: int, command: FieldCommand) -> None:
         """One interval: the drives' frames, their answers, the mechanics' frame, its answer
-        (in one round trip when one station carries all of them)."""
+        (in one round trip when one station carries all of them; not waited for when it is
+        known, `_answer_known`)."""
         terminals, lines, grip = command
         self.seq = seq = self.seq + 1
         self.now_ns = now_ns
@@ -296,8 +333,44 @@ class FieldMaster:
         if mech is not None and not local and mech.alive:
             s = self.image.shafts_enc
             shafts = (s["x"], s["y"], s["z"], s["w"])
-            await self._exchange({mech: [encode(MechInterval(seq, now_ns, dt_ns, shafts, grip))]})
+            self._buffer.append(encode(MechInterval(seq, now_ns, dt_ns, shafts, grip)))
+            self._buffer_seqs.append(seq)
+            known = self._answer_known(shafts, grip)
+            if not known or len(self._buffer) >= FLUSH_INTERVALS:
+                self._flush(mech)
+                if not known or len(mech.owed) > MAX_OWED:  # (it falls behind: catch up)
+                    self.mechanics_waits += 1
+                    await self._exchange({mech: []})  # until every answer owed is in
         self.now_ns = now_ns + dt_ns
+
+    def _answer_known(self, shafts: tuple[int, int, int, int], grip: bool) -> bool:
+        """Whether the mechanics' answer to an interval that leaves the shafts at `shafts`
+        can only repeat its last one: every shaft inside its band (no switch can change,
+        emulator/mechanics/robot.py `switch_bands`) and the gripper command equal to its
+        sensor (emulator/cell/field.py: the gripper then does nothing)."""
+        b = self._bands
+        return (
+            b is not None
+            and grip == self.image.gripper_closed
+            and b[0][0] <= shafts[0] < b[0][1]
+            and b[1][0] <= shafts[1] < b[1][1]
+            and b[2][0] <= shafts[2] < b[2][1]
+            and b[3][0] <= shafts[3] < b[3][1]
+        )
+
+    def _flush(self, mech: _Station, then: bytes = b"") -> None:
+        """Send the buffered mechanics intervals (and `then`); their answers are owed."""
+        loop = asyncio.get_running_loop()
+        if mech.owed and loop.time() - mech.owed_since > self.reply_timeout_s:
+            self._drop(mech, f"no answer within {self.reply_timeout_s * 1e3:g} ms")
+            return
+        if not mech.owed:
+            mech.owed_since = loop.time()
+        mech.owed.extend(self._buffer_seqs)
+        assert mech.transport is not None
+        mech.transport.write(b"".join(self._buffer) + then)
+        self._buffer.clear()
+        self._buffer_seqs.clear()
 
     async def _exchange(self, sent: dict[_Station, list[bytes]]) -> None:
         if not sent:
@@ -308,7 +381,9 @@ class FieldMaster:
         for st, chunks in sent.items():
             st.awaiting = len(chunks)
             assert st.transport is not None
-            st.transport.write(b"".join(chunks))
+            if chunks:
+                st.transport.write(b"".join(chunks))
+        self._check_done()  # (nothing owed: done at once)
         timer = loop.call_later(self.reply_timeout_s, self._late)
         try:
             await done
@@ -319,7 +394,7 @@ class FieldMaster:
     def _late(self) -> None:
         """The reply deadline passed: every station still owing an answer is dead."""
         for st in self._current:
-            if st.awaiting:
+            if st.awaiting or st.owed:
                 self._drop(st, f"no answer within {self.reply_timeout_s * 1e3:g} ms")
 
     async def snapshots(self) -> dict[str, Any]:
@@ -330,7 +405,10 @@ class FieldMaster:
             st.snapshot = loop.create_future()
             futures.append(st.snapshot)
             assert st.transport is not None
-            st.transport.write(encode(SnapshotRequest()))
+            if MECHANICS in st.devices:
+                self._flush(st, then=encode(SnapshotRequest()))
+            else:
+                st.transport.write(encode(SnapshotRequest()))
         merged: dict[str, Any] = {"drives": {}, "last_inputs": {}}
         async with asyncio.timeout(self.reply_timeout_s):
             for text in await asyncio.gather(*futures):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -22,6 +23,8 @@ from emulator.drive.mrj4a import MRJ4A
 from emulator.mechanics.robot import Robot
 from protocols.fieldlink import (
     AXES,
+    I64_MAX,
+    I64_MIN,
     MECHANICS,
     VERSION,
     DriveInterval,
@@ -64,6 +67,11 @@ async def open_link(
             if loop.time() >= deadline:
                 raise
             await asyncio.sleep(0.1)
+
+
+def _i64(v: int | float) -> int:
+    """A band end as the frame carries it (±inf: the i64 ends)."""
+    return I64_MIN if v == -math.inf else I64_MAX if v == math.inf else int(v)
 
 
 class _Link(asyncio.Protocol):
@@ -152,8 +160,10 @@ class FieldStation:
     def _mech_state(self, seq: int) -> bytes:
         m = self.mechanics
         assert m is not None
-        switches = tuple((s.dog, s.limit_min, s.limit_max) for s in m.robot.switch_states)
-        return encode(MechState(seq, switches, m.robot.gripper_closed, len(m.placements)))
+        robot = m.robot
+        switches = tuple((s.dog, s.limit_min, s.limit_max) for s in robot.switch_states)
+        bands = tuple((_i64(lo), _i64(hi)) for lo, hi in robot.switch_bands())
+        return encode(MechState(seq, switches, robot.gripper_closed, len(m.placements), bands))
 
     def snapshot(self) -> dict[str, Any]:
         """This station's devices in the Cell snapshot's form (parts of it)."""

@@ -260,6 +260,14 @@ class Robot:
         """DOG and limit switch states per axis, from the (unclamped) joint positions."""
         return dict(zip(AXES, self.switch_states, strict=True))
 
+    def switch_bands(self) -> tuple[tuple[int | float, int | float], ...]:
+        """Per axis x, y, z, w the band [lo, hi) of shaft positions (enc) inside which no
+        switch changes and no crash is flagged (±inf: no switch point that side): while
+        every shaft stays in its band, set_motor_positions() changes nothing the PLC reads.
+        Empty bands (0, 0) while the next move must work the states out afresh (clear_crash)."""
+        b = self._bands or (0, 0) * 4
+        return ((b[0], b[1]), (b[2], b[3]), (b[4], b[5]), (b[6], b[7]))
+
     # ---- gripper -----------------------------------------------------------------------
     @property
     def gripper_closed(self) -> bool:

@@ -71,11 +71,19 @@ def test_drive_state_encodes_to_the_documented_bytes_and_back() -> None:
 
 
 def test_mechanics_frames_pack_switches_three_bits_per_axis() -> None:
-    # x: DOG on; y: min limit; z: nothing; w: max limit → bits 0, 4, 11 → 0x0811
-    state = MechState(
-        9, ((True, False, False), (False, True, False), (False,) * 3, (False, False, True)), True, 3
-    )
-    assert encode(state).hex() == "0000000c210000000908110100000003"
+    # x: DOG on; y: min limit; z: nothing; w: max limit → bits 0, 4, 11 → 0x0811; the bands
+    # x [-5, 7), y [open, 100), z [0, open), w [-1, 1) (an open end is the i64's end)
+    switches = ((True, False, False), (False, True, False), (False,) * 3, (False, False, True))
+    bands = ((-5, 7), (-(1 << 63), 100), (0, (1 << 63) - 1), (-1, 1))
+    state = MechState(9, switches, True, 3, bands)
+    assert encode(state).hex() == (
+        "0000004c21"  # length 76 (type + 75-byte body), type 0x21
+        "00000009" "0811" "01" "00000003"  # seq, switches, gripper closed, placed
+        "fffffffffffffffb" "0000000000000007"
+        "8000000000000000" "0000000000000064"
+        "0000000000000000" "7fffffffffffffff"
+        "ffffffffffffffff" "0000000000000001"
+    )  # fmt: skip
     interval = MechInterval(9, 0, 1_000_000, (1, -1, 0, 2), True, True)
     raw = encode(interval)
     assert raw[-1] == 0b11  # grip b0, local shafts b1

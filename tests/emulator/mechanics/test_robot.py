@@ -230,3 +230,31 @@ def test_gripper_and_snapshot() -> None:
     with pytest.raises(StateError, match="malformed"):
         other.restore({**snap, "motor_enc": [1, 2]})
     assert other.snapshot() == snap
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(-3_000_000, 3_000_000), st.integers(0, 3))
+def test_inside_its_band_a_shaft_changes_no_switch_and_one_step_past_an_end_does(
+    enc: int, k: int
+) -> None:
+    """switch_bands(), which the field link's master trusts to skip waiting for the
+    mechanics: every position in [lo, hi) gives the same states; lo - 1 and hi give another
+    state or a crash (a band end is a switch point or a hard stop)."""
+    r = Robot(GEOM, AXES)
+    pos = [0, 0, 0, 0]
+
+    def at(e: int) -> tuple[object, bool]:
+        pos[k] = e
+        r.clear_crash()
+        r.set_motor_positions(*pos)
+        return r.switch_states[k], r.crashed()["xyzw"[k]]
+
+    start = at(enc)
+    lo, hi = r.switch_bands()[k]
+    assert lo <= enc < hi
+    for e in (lo, hi - 1):
+        if math.isfinite(e):
+            assert at(int(e)) == start
+    for e in (lo - 1, hi):
+        if math.isfinite(e):
+            assert at(int(e)) != start
