@@ -4,6 +4,7 @@
     python benchmarks/bench_fieldlink.py --boxes 3        # a shorter job
     python benchmarks/bench_fieldlink.py --paced-minutes 5  # the 5-minute paced run
     python benchmarks/bench_fieldlink.py --no-paced / --no-lockstep
+    python benchmarks/bench_fieldlink.py --unix           # the link on a Unix socket, not TCP
 
 Lockstep: the same job (home, then N boxes with the HMI's job runner over hmi.links.LockstepLink) on
 the in-process Cell, then with the PLC half here and the field as real `palletizer` service
@@ -22,8 +23,10 @@ import asyncio
 import contextlib
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -35,7 +38,12 @@ from protocols.fieldlink_runtime import LinkedCell
 from tests.helpers.services import ONE_STATION, SEPARATE, field_services, play_job
 
 
-def lockstep(boxes: int) -> None:
+def _where(unix: bool) -> dict[str, Any]:
+    """LinkedCell's address arguments: loopback TCP on a free port, or a Unix socket."""
+    return {"path": str(Path(tempfile.mkdtemp()) / "link.sock")} if unix else {}
+
+
+def lockstep(boxes: int, unix: bool) -> None:
     desc = load_cell()
     cell = Cell(desc)
     t0 = time.perf_counter()
@@ -45,7 +53,7 @@ def lockstep(boxes: int) -> None:
     print(f"in-process cell       {sim:8.3f} s simulated in {wall:7.2f} s: {sim / wall:6.1f}x")
     base = sim / wall
     for name, topology in (("5 services", SEPARATE), ("1 field service", ONE_STATION)):
-        linked = LinkedCell(desc)
+        linked = LinkedCell(desc, **_where(unix))
         try:
             with field_services(linked.address, topology):
                 linked.start(set(DEVICES))
@@ -56,18 +64,19 @@ def lockstep(boxes: int) -> None:
             linked.close()
         sim = linked.now_ns / 1e9
         same = "bit-identical" if got == want else f"DIFFERENT hash {got}"
-        waits = linked.linked.master.mechanics_waits
+        master = linked.linked.master
         print(
             f"field link, {name:15s} {sim:8.3f} s simulated in {wall:7.2f} s: "
             f"{sim / wall:6.1f}x real time ({base * wall / sim:5.1f}x slower than in-process; "
-            f"{wall / linked.scans * 1e6:6.0f} us per interval; {same}; "
-            f"mechanics answer waited for in {waits} of {linked.scans} intervals)"
+            f"{wall / linked.scans * 1e6:6.0f} us per interval; {same})\n"
+            f"    answers waited for: {master.station_waits / linked.scans:.2f} per interval "
+            f"(the mechanics' in {master.mechanics_waits} of {linked.scans} intervals)"
         )
 
 
-def paced(seconds: float, one_station: bool) -> None:
+def paced(seconds: float, one_station: bool, unix: bool) -> None:
     desc = load_cell()
-    linked = LinkedCell(desc, reply_timeout_s=1.0)
+    linked = LinkedCell(desc, reply_timeout_s=1.0, **_where(unix))
     topology, name = (ONE_STATION, "1 field service") if one_station else (SEPARATE, "5 services")
     try:
         with field_services(linked.address, topology):
@@ -105,12 +114,14 @@ def main() -> None:
         help="paced against one field process carrying every device",
     )
     ap.add_argument("--no-lockstep", action="store_true")
+    ap.add_argument("--unix", action="store_true", help="the link on a Unix socket (TCP)")
     args = ap.parse_args()
+    print(f"field link on {'a Unix socket' if args.unix else 'loopback TCP'}")
     if not args.no_lockstep:
-        lockstep(args.boxes)
+        lockstep(args.boxes, args.unix)
     if not args.no_paced:
         seconds = args.paced_minutes * 60 if args.paced_minutes else args.paced_seconds
-        paced(seconds, args.paced_one_station)
+        paced(seconds, args.paced_one_station, args.unix)
 
 
 if __name__ == "__main__":

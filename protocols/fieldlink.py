@@ -86,12 +86,15 @@ class DriveInterval:
 
 @dataclass(frozen=True, slots=True)
 class DriveState:
-    """Drive → master at the interval's end: (OP, INP, ALM, RD) and the shaft (enc)."""
+    """Drive → master at the interval's end: (OP, INP, ALM, RD), the shaft (enc), and `rest`
+    (outputs b4): servo-locked at rest, so an interval with no pulse and the same levels and
+    terminals changes nothing (the master need not wait for that answer)."""
 
     axis: int
     seq: int
     outputs: tuple[bool, bool, bool, bool]
     position_enc: int
+    rest: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -221,11 +224,12 @@ def drive_interval_bytes(
 
 
 def drive_state_bytes(
-    axis: int, seq: int, outputs: tuple[bool, bool, bool, bool], position_enc: int
+    axis: int, seq: int, outputs: tuple[bool, bool, bool, bool], position_enc: int, rest: bool
 ) -> bytes:
     """encode(DriveState(...)) without building the frame object (the per-interval path)."""
+    bits = _OUTPUT_BITS[outputs] | rest << 4
     return _DRIVE_STATE_FRAME.pack(
-        _DRIVE_STATE.size + 1, T_DRIVE_STATE, axis, seq, _OUTPUT_BITS[outputs], position_enc
+        _DRIVE_STATE.size + 1, T_DRIVE_STATE, axis, seq, bits, position_enc
     )
 
 
@@ -235,7 +239,8 @@ def encode(frame: Frame) -> bytes:
         f = frame
         return drive_interval_bytes(f.axis, f.seq, f.now_ns, f.dt_ns, f.terminals, f.pp, f.np)
     if isinstance(frame, DriveState):
-        return drive_state_bytes(frame.axis, frame.seq, frame.outputs, frame.position_enc)
+        f2 = frame
+        return drive_state_bytes(f2.axis, f2.seq, f2.outputs, f2.position_enc, f2.rest)
     if isinstance(frame, MechInterval):
         body = _MECH_INTERVAL.pack(
             frame.seq,
@@ -282,7 +287,9 @@ def decode_body(kind: int, body: bytes) -> Frame:
         )
     if kind == T_DRIVE_STATE:
         axis, seq, outs, pos = _DRIVE_STATE.unpack(body)
-        return DriveState(axis, seq, _OUTPUTS[outs], pos)
+        if outs >> 5:
+            raise FieldLinkError(f"drive state: output bits 0x{outs:02x} (b0-b4)")
+        return DriveState(axis, seq, _OUTPUTS[outs & 15], pos, bool(outs & 16))
     if kind == T_MECH_INTERVAL:
         seq, now, dt, x, y, z, w, flags = _MECH_INTERVAL.unpack(body)
         return MechInterval(seq, now, dt, (x, y, z, w), bool(flags & 1), bool(flags & 2))

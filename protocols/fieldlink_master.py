@@ -3,10 +3,9 @@
 The master listens (TCP or a Unix socket); each field service connects, says Hello with its
 version and devices, and is welcomed with the shafts' positions and the virtual time, then
 reports its lines once. Per interval `interval()` sends every drive its DriveInterval, waits
-for the DriveStates, then sends the mechanics its MechInterval and waits for the MechState,
-unless that answer is known already: every shaft inside the band the mechanics last reported
-and the gripper command equal to its sensor (then the MechState can only repeat the last one;
-such intervals are sent FLUSH_INTERVALS at a time and their answers checked off as they come).
+for the DriveStates, then sends the mechanics its MechInterval and waits for the MechState;
+an answer known already (protocols/fieldlink_known.py) is not waited for: such frames are
+sent FLUSH_INTERVALS at a time, and every answer is still checked off in order as it comes.
 A station that closes, breaks the protocol, or does not answer within `reply_timeout_s` is a
 dead device from then on: its connection is closed (a late answer is never applied, no
 interval is sent twice) and its drive reads as unpowered (no RD, no INP, ALM open); only a
@@ -46,15 +45,15 @@ from protocols.fieldlink import (
     drive_interval_bytes,
     encode,
 )
+from protocols.fieldlink_known import KnownAnswers
 
 log = logging.getLogger(__name__)
 HELLO_TIMEOUT_S = 5.0
 STOPPING = "master stopping"
 FLUSH_INTERVALS = 16
-"""Mechanics intervals whose answer is known are sent this many at a time (R, ours)."""
+"""Frames whose answer is known are sent to a station this many at a time (R, ours)."""
 MAX_OWED = 8 * FLUSH_INTERVALS
-"""Unanswered mechanics intervals before the master waits for the mechanics to catch up."""
-Bands = tuple[tuple[int, int], ...]
+"""Unanswered frames before the master waits for the station to catch up."""
 
 
 class _Station(asyncio.Protocol):
@@ -68,9 +67,11 @@ class _Station(asyncio.Protocol):
         self.devices: tuple[str, ...] = ()
         self.joined = False  # hello accepted
         self.join_due = 0  # join reports still due (one per device, seq 0)
-        self.awaiting = 0  # replies still due for the current exchange
-        self.owed: deque[int] = deque()  # mechanics intervals sent without waiting (seqs)
-        self.owed_since = 0.0  # loop time of the last progress on `owed`
+        self.buffer: list[bytes] = []  # frames with a known answer, not sent yet
+        self.pending: list[tuple[int, int]] = []  # their answers: (seq, device index)
+        self.expect: deque[tuple[int, int]] = deque()  # answers owed for frames sent, in order
+        self.awaiting: tuple[int, int] | None = None  # the answer the exchange waits for
+        self.owed_since = 0.0  # loop time of the last progress on `expect`
         self.snapshot: asyncio.Future[str] | None = None
         self.alive = True
         self.hello_timer: asyncio.TimerHandle | None = None
@@ -148,15 +149,14 @@ class FieldMaster:
         self.seq = 0
         self.deaths = 0
         self.mechanics_waits = 0  # intervals whose mechanics answer had to be waited for
+        self.station_waits = 0  # answers waited for (one per station and exchange)
         self._owner: dict[str, _Station] = {}
         self._server: asyncio.Server | None = None
         self._done: asyncio.Future[None] | None = None
         self._current: tuple[_Station, ...] = ()
         self._last_switches: object = None
         self._joined = asyncio.Event()
-        self._bands: Bands | None = None  # the mechanics' last reported shaft bands
-        self._buffer: list[bytes] = []  # mechanics intervals with a known answer, not sent
-        self._buffer_seqs: list[int] = []
+        self.known = KnownAnswers()
 
     # ---- lifetime ----
     async def __aenter__(self) -> FieldMaster:
@@ -231,31 +231,27 @@ class FieldMaster:
             return
         if not isinstance(f, DriveState | MechState):
             raise FieldLinkError(f"{st.name}: unexpected {type(f).__name__}")
-        if st.owed and isinstance(f, MechState):  # answers to intervals sent without waiting
-            if f.seq != st.owed[0]:
+        device = f.axis if isinstance(f, DriveState) else 4
+        # only the answer owed next, once (seq 0: a device's one join report)
+        if f.seq:
+            if not st.expect or st.expect[0] != (f.seq, device):
                 raise FieldLinkError(f"{st.name}: answer for interval {f.seq}, not asked")
-            st.owed.popleft()
-            st.owed_since = asyncio.get_running_loop().time()
-            self._take_mechanics(st, f)
-            if not st.owed:
-                self._check_done()
-            return
-        # only the interval asked, only once (seq 0: a device's one join report)
-        if f.seq != self.seq if f.seq else not st.join_due:
-            raise FieldLinkError(f"{st.name}: answer for interval {f.seq}, not asked")
-        if f.seq and not st.awaiting:
-            raise FieldLinkError(f"{st.name}: a second answer for interval {f.seq}")
+            st.expect.popleft()
+        elif not st.join_due:
+            raise FieldLinkError(f"{st.name}: a second join report")
         if isinstance(f, DriveState):
             axis = AXES[f.axis] if f.axis < 4 else "?"
             if axis not in st.devices:
                 raise FieldLinkError(f"{st.name}: state of drive {axis}, not its own")
             image.outputs[axis] = f.outputs
             image.shafts_enc[axis] = f.position_enc
+            self.known.rest[f.axis] = f.rest
         else:
             self._take_mechanics(st, f)
         if f.seq:
-            st.awaiting -= 1
-            if not st.awaiting:
+            st.owed_since = asyncio.get_running_loop().time()
+            if st.awaiting == (f.seq, device):
+                st.awaiting = None
                 self._check_done()
         else:
             st.join_due -= 1
@@ -274,19 +270,19 @@ class FieldMaster:
             image.switches = tuple(SwitchStates(*s) for s in sw)  # type: ignore[assignment]
         image.gripper_closed = f.gripper_closed
         image.placed = f.placed
-        self._bands = f.bands
+        self.known.bands = f.bands
 
     def _drop(self, st: _Station, why: str) -> None:
         """The station is gone: its devices are dead until a new connection."""
         if not st.alive:
             return
         st.alive = False
-        st.awaiting = 0
-        st.owed.clear()
-        if MECHANICS in st.devices:
-            self._bands = None
-            self._buffer.clear()
-            self._buffer_seqs.clear()
+        st.awaiting = None
+        st.expect.clear()
+        st.buffer.clear()
+        st.pending.clear()
+        for d in st.devices:
+            self.known.forget(AXES.index(d) if d in AXES else None)
         self.deaths += 1
         level = logging.INFO if why == STOPPING else logging.WARNING
         log.log(level, "field link: %s lost (%s): dead from t=%d ns", st.name, why, self.now_ns)
@@ -306,84 +302,66 @@ class FieldMaster:
         done = self._done
         if done is None or done.done():
             return
-        if all(not s.awaiting and not s.owed for s in self._current):
+        if all(s.awaiting is None for s in self._current):
             done.set_result(None)
 
     # ---- the exchange ----
     async def interval(self, now_ns: int, dt_ns: int, command: FieldCommand) -> None:
         """One interval: the drives' frames, their answers, the mechanics' frame, its answer
-        (in one round trip when one station carries all of them; not waited for when it is
-        known, `_answer_known`)."""
+        (in one round trip when one station carries all of them); an answer known already
+        (protocols/fieldlink_known.py) is not waited for."""
         terminals, lines, grip = command
         self.seq = seq = self.seq + 1
         self.now_ns = now_ns
-        alive, owner = self.image.alive, self._owner
-        sent: dict[_Station, list[bytes]] = {}
+        alive, owner, known, image = self.image.alive, self._owner, self.known, self.image
+        wait: set[_Station] = set()
+        used: set[_Station] = set()
         for k, axis in enumerate(AXES):
             if alive[axis]:
                 pp, np = lines[k]
-                frame = drive_interval_bytes(k, seq, now_ns, dt_ns, terminals[k], pp, np)
-                sent.setdefault(owner[axis], []).append(frame)
+                st = owner[axis]
+                st.buffer.append(drive_interval_bytes(k, seq, now_ns, dt_ns, terminals[k], pp, np))
+                st.pending.append((seq, k))
+                used.add(st)
+                if not known.drive(k, dt_ns, terminals[k], pp, np):
+                    wait.add(st)
         mech = owner.get(MECHANICS) if alive[MECHANICS] else None
-        local = mech is not None and len(sent) == 1 and mech in sent and len(sent[mech]) == 4
-        if local:
-            shafts = (0, 0, 0, 0)
-            sent[mech].append(encode(MechInterval(seq, now_ns, dt_ns, shafts, grip, True)))  # type: ignore[index]
-        await self._exchange(sent)
+        local = mech is not None and all(owner.get(a) is mech and alive[a] for a in AXES)
+        s = image.shafts_enc
+        if mech is not None and local:  # the station takes the shafts its drives reach
+            mech.buffer.append(encode(MechInterval(seq, now_ns, dt_ns, (0, 0, 0, 0), grip, True)))
+            mech.pending.append((seq, 4))
+            shafts = (s["x"], s["y"], s["z"], s["w"])  # (known where the drives' answers are)
+            if wait or not known.mechanics(shafts, grip, image.gripper_closed):
+                wait.add(mech)
+        await self._exchange(wait, used)
         if mech is not None and not local and mech.alive:
-            s = self.image.shafts_enc
             shafts = (s["x"], s["y"], s["z"], s["w"])
-            self._buffer.append(encode(MechInterval(seq, now_ns, dt_ns, shafts, grip)))
-            self._buffer_seqs.append(seq)
-            known = self._answer_known(shafts, grip)
-            if not known or len(self._buffer) >= FLUSH_INTERVALS:
-                self._flush(mech)
-                if not known or len(mech.owed) > MAX_OWED:  # (it falls behind: catch up)
-                    self.mechanics_waits += 1
-                    await self._exchange({mech: []})  # until every answer owed is in
+            mech.buffer.append(encode(MechInterval(seq, now_ns, dt_ns, shafts, grip)))
+            mech.pending.append((seq, 4))
+            if known.mechanics(shafts, grip, image.gripper_closed):
+                await self._exchange(set(), {mech})
+            else:
+                self.mechanics_waits += 1
+                await self._exchange({mech}, set())
         self.now_ns = now_ns + dt_ns
 
-    def _answer_known(self, shafts: tuple[int, int, int, int], grip: bool) -> bool:
-        """Whether the mechanics' answer to an interval that leaves the shafts at `shafts`
-        can only repeat its last one: every shaft inside its band (no switch can change,
-        emulator/mechanics/robot.py `switch_bands`) and the gripper command equal to its
-        sensor (emulator/cell/field.py: the gripper then does nothing)."""
-        b = self._bands
-        return (
-            b is not None
-            and grip == self.image.gripper_closed
-            and b[0][0] <= shafts[0] < b[0][1]
-            and b[1][0] <= shafts[1] < b[1][1]
-            and b[2][0] <= shafts[2] < b[2][1]
-            and b[3][0] <= shafts[3] < b[3][1]
-        )
-
-    def _flush(self, mech: _Station, then: bytes = b"") -> None:
-        """Send the buffered mechanics intervals (and `then`); their answers are owed."""
-        loop = asyncio.get_running_loop()
-        if mech.owed and loop.time() - mech.owed_since > self.reply_timeout_s:
-            self._drop(mech, f"no answer within {self.reply_timeout_s * 1e3:g} ms")
+    async def _exchange(self, wait: set[_Station], also: set[_Station]) -> None:
+        """Send the frames buffered for the stations in `wait` and wait for the answer to
+        the last one (all before it come first); those for `also` once FLUSH_INTERVALS are
+        buffered (waited for too when more than MAX_OWED answers are owed)."""
+        waiting = []
+        for st in wait | also:
+            if st in wait or len(st.buffer) >= FLUSH_INTERVALS:
+                self._flush(st, wait=st in wait or len(st.expect) > MAX_OWED)
+                if st.awaiting is not None:
+                    waiting.append(st)
+        if not waiting:
             return
-        if not mech.owed:
-            mech.owed_since = loop.time()
-        mech.owed.extend(self._buffer_seqs)
-        assert mech.transport is not None
-        mech.transport.write(b"".join(self._buffer) + then)
-        self._buffer.clear()
-        self._buffer_seqs.clear()
-
-    async def _exchange(self, sent: dict[_Station, list[bytes]]) -> None:
-        if not sent:
-            return
+        self.station_waits += len(waiting)
         loop = asyncio.get_running_loop()
         self._done = done = loop.create_future()
-        self._current = tuple(sent)
-        for st, chunks in sent.items():
-            st.awaiting = len(chunks)
-            assert st.transport is not None
-            if chunks:
-                st.transport.write(b"".join(chunks))
-        self._check_done()  # (nothing owed: done at once)
+        self._current = tuple(waiting)
         timer = loop.call_later(self.reply_timeout_s, self._late)
         try:
             await done
@@ -391,10 +369,30 @@ class FieldMaster:
             timer.cancel()
             self._done = None
 
+    def _flush(self, st: _Station, *, wait: bool, then: bytes = b"") -> None:
+        """Send the station's buffered frames (and `then`): their answers are owed, in order;
+        with `wait` the last one is the answer the exchange waits for. A station that has
+        answered nothing for `reply_timeout_s` while owing answers is dead."""
+        loop = asyncio.get_running_loop()
+        if st.expect and loop.time() - st.owed_since > self.reply_timeout_s:
+            self._drop(st, f"no answer within {self.reply_timeout_s * 1e3:g} ms")
+            return
+        if not st.expect:
+            st.owed_since = loop.time()
+        st.expect.extend(st.pending)
+        if wait and st.expect:
+            st.awaiting = st.expect[-1]
+        data = b"".join(st.buffer) + then
+        st.buffer.clear()
+        st.pending.clear()
+        if data:
+            assert st.transport is not None
+            st.transport.write(data)
+
     def _late(self) -> None:
-        """The reply deadline passed: every station still owing an answer is dead."""
+        """The reply deadline passed: every station still owing that answer is dead."""
         for st in self._current:
-            if st.awaiting or st.owed:
+            if st.awaiting is not None:
                 self._drop(st, f"no answer within {self.reply_timeout_s * 1e3:g} ms")
 
     async def snapshots(self) -> dict[str, Any]:
@@ -404,11 +402,7 @@ class FieldMaster:
         for st in {s for s in self._owner.values() if s.alive}:
             st.snapshot = loop.create_future()
             futures.append(st.snapshot)
-            assert st.transport is not None
-            if MECHANICS in st.devices:
-                self._flush(st, then=encode(SnapshotRequest()))
-            else:
-                st.transport.write(encode(SnapshotRequest()))
+            self._flush(st, wait=False, then=encode(SnapshotRequest()))
         merged: dict[str, Any] = {"drives": {}, "last_inputs": {}}
         async with asyncio.timeout(self.reply_timeout_s):
             for text in await asyncio.gather(*futures):

@@ -155,7 +155,7 @@ class FieldStation:
 
     def _drive_state(self, k: int, seq: int) -> bytes:
         d = self.drives[k].drive
-        return drive_state_bytes(k, seq, d.outputs(), d.position_enc)
+        return drive_state_bytes(k, seq, d.outputs(), d.position_enc, d.at_rest())
 
     def _mech_state(self, seq: int) -> bytes:
         m = self.mechanics

@@ -250,6 +250,11 @@ class MRJ4A(DriveStateMachine):
         lo, hi = (p0, p1) if p0 <= p1 else (p1, p0)
         s.op = s.state is not _OFF and z_window_hit(lo, hi)
 
+    def at_rest(self) -> bool:
+        """Servo-locked at rest with nothing written since: an advance() with no pulse and
+        the same line levels changes nothing (its first test returns at once)."""
+        return self._out is not None and self._out is self._rest
+
     # ---- outputs -----------------------------------------------------------------------
     def outputs(self) -> tuple[bool, bool, bool, bool]:
         """(OP, INP, ALM, RD): exactly what the properties op, inp, alm and rd return, in one
