@@ -4,18 +4,18 @@ Pure (no I/O), after h11: `encode(frame)` gives bytes, `FrameReader.feed(bytes)`
 complete frames received so far or raises FieldLinkError; the asyncio edges
 (protocols/fieldlink_master.py, protocols/fieldlink_station.py) own the sockets.
 
-A frame is a 4-byte big-endian length (of what follows), a 1-byte type and a fixed body
-(struct formats below, big-endian). Per scan interval the master sends each drive one
-DriveInterval (its input terminals for the interval, and what its PP/NP lines carried: a
-LineSignal each, pulse count and rest level) and gets one DriveState (its outputs and shaft
-position at the interval's end); then it sends the mechanics one MechInterval (the four shafts,
-the gripper solenoid) and gets one MechState (the switches, the gripper sensor, the shaft
-bands inside which no switch changes). Timing inside an interval is the LineSignal's rule
-(emulator/signals.py): the interval starts at `now_ns` and lasts `dt_ns`; a rest-level change
-happens at its start, before its pulses; the pulses are spread evenly over it (the drive's
-command moves at count / dt_ns); every input is sampled at its start. No pulse timestamps:
-the in-process cell gives its drives nothing more either (docs/services.md, "Timing inside
-the interval"). The lines themselves are declared once, in protocols/fieldlink_lines.py,
+A frame is a 4-byte big-endian length (of what follows), a 1-byte type and a fixed body (struct
+formats below, big-endian). Per scan interval the master sends each drive one DriveInterval
+(its input terminals for the interval, and what its PP/NP lines carried: a LineSignal each,
+pulse count and rest level) and gets one DriveState (its outputs and shaft position at the
+interval's end, and whether it rests servo-locked); then it sends the mechanics one
+MechInterval (the four shafts, the gripper solenoid) and gets one MechState (the switches, the
+gripper sensor, the shaft bands inside which no switch changes). Timing inside an interval is
+the LineSignal's rule (emulator/signals.py): the interval starts at `now_ns` and lasts `dt_ns`;
+a rest-level change happens at its start, before its pulses; the pulses are spread evenly over
+it (the drive's command moves at count / dt_ns); every input is sampled at its start. No pulse
+timestamps: the in-process cell gives its drives nothing more either (docs/services.md, "Timing
+inside the interval"). The lines themselves are declared once, in protocols/fieldlink_lines.py,
 against the cell's wiring table (emulator/cell/wiring.py).
 """
 

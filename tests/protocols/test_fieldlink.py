@@ -70,6 +70,15 @@ def test_drive_state_encodes_to_the_documented_bytes_and_back() -> None:
     assert FrameReader().feed(bytes.fromhex(DRIVE_STATE_HEX)) == [DRIVE_STATE]
 
 
+def test_drive_state_carries_rest_in_bit_4_of_the_outputs() -> None:
+    rest = DriveState(0, 7, (False, True, True, True), -5, rest=True)
+    raw = DRIVE_STATE_HEX.replace("070e", "071e")  # outputs 0x0e | b4
+    assert encode(rest).hex() == raw
+    assert FrameReader().feed(bytes.fromhex(raw)) == [rest]
+    with pytest.raises(FieldLinkError, match=r"drive state: output bits 0x2e \(b0-b4\)"):
+        FrameReader().feed(bytes.fromhex(DRIVE_STATE_HEX.replace("070e", "072e")))
+
+
 def test_mechanics_frames_pack_switches_three_bits_per_axis() -> None:
     # x: DOG on; y: min limit; z: nothing; w: max limit → bits 0, 4, 11 → 0x0811; the bands
     # x [-5, 7), y [open, 100), z [0, open), w [-1, 1) (an open end is the i64's end)
