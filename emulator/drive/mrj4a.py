@@ -308,6 +308,11 @@ class MRJ4A(DriveStateMachine):
             if s.son_wait_ns >= RD_DELAY_NS:
                 self._base_on()
 
+    def at_rest(self) -> bool:
+        """Servo-locked at rest with nothing written since: an advance() with no pulse and
+        the same line levels changes nothing (its first test returns at once)."""
+        return self._out is not None and self._out is self._rest
+
     # ---- outputs -----------------------------------------------------------------------
     def outputs(self) -> tuple[bool, bool, bool, bool]:
         """(OP, INP, ALM, RD): exactly what the properties op, inp, alm and rd return, in one
