@@ -56,8 +56,12 @@ def test_an_answer_the_rules_call_known_is_the_last_one_again() -> None:
     mechanics.interval = checked  # type: ignore[method-assign]
     m = cell.memory.m
     m[INDEX["cmd_home"]] = 1
-    cell.step(20_000)  # homing (~17 s), then standing still
+    for _ in range(40):  # homing (about 21 s from the default start), then standing still
+        cell.step(1_000)
+        if m[INDEX["st_homed"]]:
+            break
     assert m[INDEX["st_homed"]]
+    cell.step(2_000)
     for command in ("cmd_grip", "cmd_release"):
         m[INDEX[command]] = 1
         cell.step(1_000)
