@@ -52,7 +52,8 @@ def _networks(text: str) -> tuple[ipaddress.IPv4Network | ipaddress.IPv6Network,
 
 
 def add_modbus_face_arguments(p: argparse.ArgumentParser) -> None:
-    """The PLC program and the Modbus TCP face: `palletizer emulator` and `palletizer plc`."""
+    """The PLC program and the Modbus TCP face with its access options (`access_policy`):
+    `palletizer emulator` and `palletizer plc` declare them here, once."""
     p.add_argument(
         "--program",
         type=Path,
@@ -76,23 +77,6 @@ def add_modbus_face_arguments(p: argparse.ArgumentParser) -> None:
         help=f"Modbus unit id (station number) 1-247 to answer besides 0 and 255, "
         f"as `palletizer hmi --unit` (default {DEFAULT_STATION})",
     )
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--config",
-        type=Path,
-        default=None,
-        help="cell description TOML (default: the packaged one; at most 1 MiB)",
-    )
-    add_modbus_face_arguments(p)
-    p.add_argument(
-        "--speed",
-        type=speed_factor,
-        default=1.0,
-        metavar="FACTOR|max",
-        help="virtual time per wall time, 0.001-100000 (default 1); 'max' runs free",
-    )
     access = p.add_argument_group("access (default: any client writes any device, as the FX3U)")
     access.add_argument(
         "--allow-from",
@@ -110,6 +94,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="all",
         help="contract: writes only to the register contract's HMI → PLC "
         "devices, others exception 02 (default all)",
+    )
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="cell description TOML (default: the packaged one; at most 1 MiB)",
+    )
+    add_modbus_face_arguments(p)
+    p.add_argument(
+        "--speed",
+        type=speed_factor,
+        default=1.0,
+        metavar="FACTOR|max",
+        help="virtual time per wall time, 0.001-100000 (default 1); 'max' runs free",
     )
     p.add_argument(
         "--idle-timeout",
@@ -159,6 +160,14 @@ def access_policy(args: argparse.Namespace) -> AccessPolicy:
     return AccessPolicy(
         allow_from=args.allow_from, read_only=args.read_only, writable=WriteScope(args.writable)
     )
+
+
+def warn_if_open(role: str, args: argparse.Namespace) -> None:
+    """One warning line when the Modbus face listens beyond loopback with no access control."""
+    if not _is_loopback(args.host) and access_policy(args).is_open:
+        print(f"palletizer {role}: warning: listening on {args.host} with no access control: "
+              "any client that reaches it may write any device (see --allow-from, --read-only, "
+              "--writable)", file=sys.stderr, flush=True)  # fmt: skip
 
 
 def _is_loopback(host: str) -> bool:
@@ -236,10 +245,7 @@ def run_emulator(args: argparse.Namespace) -> int:
             print(f"palletizer emulator: latched devices restored from {store.path}; "
                   "homing is required", flush=True)  # fmt: skip
     runtime = CellRuntime(cell, speed=args.speed)
-    if not _is_loopback(args.host) and access_policy(args).is_open:
-        print(f"palletizer emulator: warning: listening on {args.host} with no access control: "
-              "any client that reaches it may write any device (see --allow-from, --read-only, "
-              "--writable)", file=sys.stderr, flush=True)  # fmt: skip
+    warn_if_open("emulator", args)
     logging.basicConfig(level=logging.WARNING, format="palletizer emulator: %(message)s")
     try:
         with asyncio.Runner(loop_factory=precise_event_loop) as runner:

@@ -2,6 +2,7 @@
 one asyncio service per device, wired by the field link (docs/services.md).
 
     palletizer plc [--port 5020] [--link 127.0.0.1:5021] [--speed F|max] [--field DEVICES]
+                   [--allow-from CIDR[,CIDR]] [--read-only] [--writable contract|all]
     palletizer drive --axis x|y|z|w [--link HOST:PORT|PATH]
     palletizer mechanics [--link HOST:PORT|PATH]
     palletizer health --port N          # exit 0 when the service's probe says "ok"
@@ -23,7 +24,7 @@ from pathlib import Path
 
 from cellspec.loader import load_cell, read_text_file
 from palletizer.args import positive_seconds, speed_factor, whole_number
-from palletizer.serve import add_modbus_face_arguments
+from palletizer.serve import access_policy, add_modbus_face_arguments, warn_if_open
 from protocols.fieldlink import AXES, DEVICES, MECHANICS
 from protocols.fieldlink_runtime import LinkedPlc
 from protocols.fieldlink_station import FieldStation
@@ -236,12 +237,19 @@ def run_plc(args: argparse.Namespace) -> int:
         path=path,
         reply_timeout_s=dead_ms / 1000,
     )
+    warn_if_open("plc", args)
     state = {"phase": "starting"}
 
     async def main() -> None:
         async with (
             linked.master,
-            ModbusServer(linked, host=args.host, port=args.port, station=args.station) as modbus,
+            ModbusServer(
+                linked,
+                host=args.host,
+                port=args.port,
+                station=args.station,
+                access=access_policy(args),
+            ) as modbus,
         ):
             speed = "max (lockstep)" if args.speed is None else f"{args.speed:g}x"
             print(

@@ -158,6 +158,12 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def _probe(port: int) -> str:
+    r = subprocess.run(_cli("health", "--port", str(port)), capture_output=True, text=True,
+                       timeout=30, check=False)  # fmt: skip
+    return r.stdout
+
+
 def test_sigterm_stops_every_service_with_status_0_and_frees_its_ports() -> None:
     health = _free_port()
     with running_plc("--speed", "1", "--health-port", str(health)) as plc:
@@ -252,3 +258,35 @@ def test_all_services_in_one_process_run_the_cell_over_a_unix_socket(tmp_path: P
         plc.proc.communicate(timeout=10)
         assert plc.proc.returncode == 0
     assert not sock.exists()  # the socket file is removed on a clean stop
+
+
+def test_the_plc_takes_the_emulators_access_options() -> None:
+    """--read-only, --writable contract and --allow-from on `palletizer plc`, as a Modbus
+    client sees them (exception codes from docs/modbus.md: 01 write refused, 02 not writable)."""
+    with running_plc("--field", "all", "--speed", "max", "--read-only") as plc:
+        _wait("clock running", lambda: plc.modbus.read_coils(0, 1) is not None)
+        assert not plc.modbus.write_single_coil(INDEX["cmd_home"], True)
+        assert plc.modbus.last_except == 1
+    with running_plc("--field", "all", "--speed", "max", "--writable", "contract") as plc:
+        _wait("clock running", lambda: plc.modbus.read_coils(0, 1) is not None)
+        assert plc.modbus.write_multiple_registers(INDEX["target_x"], [1, 0])
+        assert not plc.modbus.write_single_register(0, 1)  # D0: not in the contract
+        assert plc.modbus.last_except == 2
+    health = _free_port()
+    with running_plc("--field", "all", "--speed", "max", "--allow-from", "10.0.0.0/8",
+                     "--health-port", str(health)) as plc:  # fmt: skip
+        _wait("clock running", lambda: _probe(health).startswith("ok plc"))
+        assert plc.modbus.read_coils(0, 1) is None  # 127.0.0.1 is not admitted
+        assert plc.proc.poll() is None
+
+
+def test_the_plc_warns_once_when_it_listens_beyond_loopback_with_no_access_control() -> None:
+    with running_plc("--host", "0.0.0.0") as plc:
+        plc.proc.send_signal(signal.SIGTERM)
+        _, err = plc.proc.communicate(timeout=10)
+    warnings = [ln for ln in err.splitlines() if "warning" in ln]
+    assert len(warnings) == 1 and "palletizer plc: warning: listening on 0.0.0.0" in warnings[0]
+    with running_plc("--host", "0.0.0.0", "--allow-from", "127.0.0.0/8") as plc:
+        plc.proc.send_signal(signal.SIGTERM)
+        _, err = plc.proc.communicate(timeout=10)
+    assert "warning" not in err
