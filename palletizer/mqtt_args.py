@@ -5,8 +5,9 @@
     --telemetry-hz HZ    telemetry rounds per wall second (default 10)
     --allow-faults       take fault commands from palletizer/NAME/fault/... (default: refuse)
 
-A per-device service calls `add_mqtt_arguments` and builds its `MqttEdge` with its own
-telemetry source and fault target; `mqtt_edge` does it for the whole in-process cell.
+A per-device service calls `add_mqtt_arguments` and `edge_from_args` with its own telemetry
+source, fault target and devices (palletizer/service_mqtt.py); `mqtt_edge` does it for the
+whole in-process cell.
 """
 
 from __future__ import annotations
@@ -14,9 +15,11 @@ from __future__ import annotations
 import argparse
 import math
 import re
+from collections.abc import Collection
 from typing import TYPE_CHECKING
 
-from protocols.mqtt import DEFAULT_RATE_HZ, MqttEdge, parse_broker
+from protocols.faults import DEVICES, FaultTarget
+from protocols.mqtt import DEFAULT_RATE_HZ, MqttEdge, TelemetrySource, parse_broker
 
 if TYPE_CHECKING:  # the fault client uses the parsers here and never loads the emulator
     from emulator.cell import Cell
@@ -63,20 +66,45 @@ def add_mqtt_arguments(p: argparse.ArgumentParser) -> None:
                    help="take fault commands on palletizer/CELL/fault/...")  # fmt: skip
 
 
-def mqtt_edge(args: argparse.Namespace, cell: Cell, *, service: str) -> MqttEdge | None:
-    """The whole cell's edge from the flags, or None without --mqtt."""
+def edge_from_args(
+    args: argparse.Namespace,
+    *,
+    service: str,
+    source: TelemetrySource,
+    fault_target: FaultTarget,
+    devices: Collection[str] = DEVICES,
+) -> MqttEdge | None:
+    """A service's edge from the flags (its topics, its devices' faults), None without --mqtt."""
     if args.mqtt is None:
         return None
-    from protocols.cell_telemetry import CellFaults, CellTelemetry
-
     host, port = args.mqtt
     return MqttEdge(
         host=host,
         port=port,
         cell=args.cell,
         service=service,
-        source=CellTelemetry(cell),
-        fault_target=CellFaults(cell),
+        source=source,
+        fault_target=fault_target,
         allow_faults=args.allow_faults,
+        devices=devices,
         rate_hz=args.telemetry_hz,
     )
+
+
+def mqtt_edge(args: argparse.Namespace, cell: Cell, *, service: str) -> MqttEdge | None:
+    """The whole cell's edge from the flags, or None without --mqtt."""
+    from protocols.cell_telemetry import CellFaults, CellTelemetry
+
+    return edge_from_args(
+        args, service=service, source=CellTelemetry(cell), fault_target=CellFaults(cell)
+    )
+
+
+def print_mqtt_summary(role: str, edge: MqttEdge | None) -> None:
+    """The edge's counters, one line, as a service stops."""
+    if edge is None:
+        return
+    st = edge.stats
+    print(f"palletizer {role}: MQTT telemetry: {st.published} published, {st.dropped} "
+          f"dropped, {st.connects} connections; faults: {st.faults_applied} applied, "
+          f"{st.faults_refused} refused", flush=True)  # fmt: skip

@@ -26,7 +26,7 @@ from pathlib import Path
 from cellspec.loader import load_cell, read_text_file
 from emulator.cell import Cell
 from palletizer.args import seconds_or_off, speed_factor, whole_number
-from palletizer.mqtt_args import add_mqtt_arguments, mqtt_edge
+from palletizer.mqtt_args import add_mqtt_arguments, mqtt_edge, print_mqtt_summary
 from protocols.modbus_access import AccessPolicy, WriteScope, parse_networks
 from protocols.modbus_server import (
     DEFAULT_HOST,
@@ -227,11 +227,7 @@ async def _serve_until_signal(
         saver.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await saver
-    if edge is not None:
-        st = edge.stats
-        print(f"palletizer emulator: MQTT telemetry: {st.published} published, {st.dropped} "
-              f"dropped, {st.connects} connections; faults: {st.faults_applied} applied, "
-              f"{st.faults_refused} refused", flush=True)  # fmt: skip
+    print_mqtt_summary("emulator", edge)
     if task in done and task.exception() is not None:
         raise task.exception()  # type: ignore[misc]
 

@@ -22,9 +22,12 @@ import sys
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 
+from cellspec.description import CellDescription
 from cellspec.loader import load_cell, read_text_file
 from palletizer.args import positive_seconds, speed_factor, whole_number
+from palletizer.mqtt_args import add_mqtt_arguments, print_mqtt_summary
 from palletizer.serve import access_policy, add_modbus_face_arguments, warn_if_open
+from palletizer.service_mqtt import HostedStation, plc_edge, station_edge
 from protocols.fieldlink import AXES, DEVICES, MECHANICS
 from protocols.fieldlink_runtime import LinkedPlc
 from protocols.fieldlink_station import FieldStation
@@ -114,6 +117,7 @@ def add_plc_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="a station silent this long is a dead device (default 1000 paced, 10000 at max)",
     )
+    add_mqtt_arguments(p)
 
 
 def add_drive_arguments(p: argparse.ArgumentParser) -> None:
@@ -142,6 +146,7 @@ def _station_arguments(p: argparse.ArgumentParser) -> None:
         help="keep trying to reach the plc this long (default 10; "
         "only before joining: a joined station never reconnects)",
     )
+    add_mqtt_arguments(p)
 
 
 def drive_list(text: str) -> tuple[str, ...]:
@@ -239,6 +244,8 @@ def run_plc(args: argparse.Namespace) -> int:
     )
     warn_if_open("plc", args)
     state = {"phase": "starting"}
+    station = _station(desc, tuple(args.field), args) if args.field else None
+    edge = plc_edge(args, linked, station if isinstance(station, HostedStation) else None)
 
     async def main() -> None:
         async with (
@@ -258,8 +265,9 @@ def run_plc(args: argparse.Namespace) -> int:
                 flush=True,
             )
             async with asyncio.TaskGroup() as tg:
-                if args.field:
-                    station = FieldStation(desc, tuple(args.field))
+                if edge is not None:
+                    tg.create_task(edge.run(), name="mqtt")
+                if station is not None:
                     tg.create_task(station.run(linked.master.address), name="field-in-process")
                 await linked.master.wait_for(set(args.wait_for))
                 state["phase"] = "running"
@@ -272,6 +280,7 @@ def run_plc(args: argparse.Namespace) -> int:
         return f"{word} plc now_ns={linked.now_ns} field={','.join(alive) or 'none'}"
 
     code = _run("plc", lambda: _until_signal("plc", main(), status, args.health_port))
+    print_mqtt_summary("plc", edge)
     if code == 0:
         print(
             f"palletizer plc: stopped after {linked.now_ns / 1e9:.3f} s of virtual time, "
@@ -281,19 +290,37 @@ def run_plc(args: argparse.Namespace) -> int:
     return code
 
 
-def _station_main(role: str, devices: tuple[str, ...], args: argparse.Namespace) -> int:
+def _station(
+    desc: CellDescription, devices: tuple[str, ...], args: argparse.Namespace
+) -> FieldStation:
+    """The field devices of a process: hosted (telemetry, line faults) when MQTT is on."""
+    return FieldStation(desc, devices) if args.mqtt is None else HostedStation(desc, devices)
+
+
+def _station_main(
+    role: str, service: str, devices: tuple[str, ...], args: argparse.Namespace
+) -> int:
     _setup_logging(args.log_level)
-    station = FieldStation(load_cell(args.config), devices)
+    station = _station(load_cell(args.config), devices, args)
+    edge = station_edge(args, station, service) if isinstance(station, HostedStation) else None
     lost: list[str] = []
 
     async def work() -> None:
-        await station.run(args.link, retry_s=args.connect_timeout_s)
-        lost.append(args.link)
+        mqtt = None if edge is None else asyncio.create_task(edge.run(), name="mqtt")
+        try:
+            await station.run(args.link, retry_s=args.connect_timeout_s)
+            lost.append(args.link)
+        finally:
+            if mqtt is not None:  # marks the service offline
+                mqtt.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await mqtt
 
     def status() -> str:
         return f"{'ok' if station.joined else 'starting'} {role} intervals={station.intervals}"
 
     code = _run(role, lambda: _until_signal(role, work(), status, args.health_port))
+    print_mqtt_summary(role, edge)
     if code == 0 and lost:
         print(
             f"palletizer {role}: error: the plc at {args.link} closed the field link",
@@ -304,11 +331,11 @@ def _station_main(role: str, devices: tuple[str, ...], args: argparse.Namespace)
 
 
 def run_drive(args: argparse.Namespace) -> int:
-    return _station_main("drive", (args.axis,), args)
+    return _station_main("drive", f"drive-{args.axis}", (args.axis,), args)
 
 
 def run_mechanics(args: argparse.Namespace) -> int:
-    return _station_main("mechanics", (*args.drives, MECHANICS), args)
+    return _station_main("mechanics", "mechanics", (*args.drives, MECHANICS), args)
 
 
 def run_health(args: argparse.Namespace) -> int:

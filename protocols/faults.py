@@ -14,12 +14,15 @@ from __future__ import annotations
 import enum
 import json
 import re
+from collections.abc import Collection
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 from cellspec.errors import PalletizerError
 
 AXES = ("x", "y", "z", "w")
+PLC, MECHANICS = "plc", "mechanics"
+DEVICES = (PLC, *AXES, MECHANICS)  # what owns a fault: the plc, a drive, the mechanics
 SWITCHES = tuple(f"{a}_{s}" for a in AXES for s in ("dog", "limit_min", "limit_max"))
 DEFAULT_ALARM = 0x10  # AL.10 undervoltage: a plain alarm RES clears (R: any code may be given)
 
@@ -141,6 +144,30 @@ _PATTERNS = tuple(
     (kind, re.compile("^" + re.sub(r"<(\w+)>", r"(?P<\1>[^/]+)", kind.value) + "$"))
     for kind in FaultKind
 )
+
+
+def owner(kind: FaultKind, target: str) -> str:
+    """The device a fault acts on, so the process hosting it answers: a drive's, encoder's or
+    pulse line's fault the drive on that axis (the line ends at its PP/NP input), a switch's
+    the mechanics, power and the E-stop the plc (the button is wired to X014 and, through the
+    PLC side, to every drive's EM2)."""
+    if "<axis>" in kind.value:
+        return target
+    return MECHANICS if kind is FaultKind.SWITCH_STUCK else PLC
+
+
+def topic_filters(devices: Collection[str]) -> tuple[str, ...]:
+    """The MQTT filters under fault/ that reach exactly the faults of `devices` (all of
+    them: the one filter `#`, which also brings unknown commands, answered as errors)."""
+    if set(DEVICES) <= set(devices):
+        return ("#",)
+    out = []
+    for kind in FaultKind:
+        targets = AXES if "<axis>" in kind.value else ("+",)
+        for t in targets:
+            if owner(kind, t) in devices:
+                out.append(re.sub(r"<\w+>", t, kind.value))
+    return tuple(out)
 
 
 def command_path(topic: str, prefix: str) -> str:

@@ -4,8 +4,9 @@
                                             will (and a clean stop) set {"online": false}
     palletizer/<cell>/<topic>               telemetry: the source's topics (docs/services.md),
                                             retained: a late subscriber gets the state at once
-    palletizer/<cell>/telemetry/stats       published / dropped / connects counters
-    palletizer/<cell>/fault/<path>          fault commands in (protocols/faults.py)
+    palletizer/<cell>/telemetry/<service>   published / dropped / connects counters
+    palletizer/<cell>/fault/<path>          fault commands in (protocols/faults.py), only
+                                            those of the devices this service hosts
     palletizer/<cell>/reply/fault/<path>    their answers
 
 Two named tasks under one TaskGroup: `mqtt-connection` connects, publishes the birth,
@@ -24,6 +25,7 @@ import contextlib
 import enum
 import json
 import logging
+from collections.abc import Collection
 from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
@@ -63,7 +65,7 @@ class LinkState(enum.Enum):
 
 @dataclass(slots=True)
 class TelemetryStats:
-    """Counters of the edge (published on telemetry/stats and printed at exit)."""
+    """Counters of the edge (published on telemetry/<service> and printed at exit)."""
 
     published: int = 0
     dropped: int = 0
@@ -95,6 +97,7 @@ class MqttEdge:
         source: TelemetrySource,
         fault_target: faults.FaultTarget | None = None,
         allow_faults: bool = False,
+        devices: Collection[str] = faults.DEVICES,
         rate_hz: float = DEFAULT_RATE_HZ,
         backoff_min_s: float = BACKOFF_MIN_S,
         backoff_max_s: float = BACKOFF_MAX_S,
@@ -107,6 +110,7 @@ class MqttEdge:
         self.source = source
         self.fault_target = fault_target
         self.allow_faults = allow_faults and fault_target is not None
+        self.devices = frozenset(devices)  # whose faults this edge takes (faults.owner)
         self.period_s = 1.0 / rate_hz
         self.backoff_min_s, self.backoff_max_s = backoff_min_s, backoff_max_s
         self.stats = TelemetryStats()
@@ -119,6 +123,11 @@ class MqttEdge:
     @property
     def service_topic(self) -> str:
         return f"{self.prefix}/service/{self.service}"
+
+    @property
+    def stats_topic(self) -> str:
+        """This edge's counters, under the tree (one per service: the cabinet has six)."""
+        return f"telemetry/{self.service}"
 
     def _status(self, online: bool) -> bytes:
         return json.dumps(
@@ -144,7 +153,8 @@ class MqttEdge:
                 )  # fmt: skip
                 async with client:
                     await client.publish(self.service_topic, self._status(True), 1, True)
-                    await client.subscribe(f"{self.prefix}/fault/#", qos=1)
+                    for f in faults.topic_filters(self.devices):
+                        await client.subscribe(f"{self.prefix}/fault/{f}", qos=1)
                     self._client, self.state = client, LinkState.CONNECTED
                     self._tried.set()
                     self.stats.connects += 1
@@ -174,6 +184,8 @@ class MqttEdge:
         path = faults.command_path(topic, self.prefix)
         try:
             cmd = faults.parse_command(path, payload)
+            if faults.owner(cmd.kind, cmd.target) not in self.devices:
+                return  # another service's device: that service answers
             if not self.allow_faults or self.fault_target is None:
                 raise faults.FaultError(
                     f"fault/{path}: refused: faults are off (start the service with --allow-faults)"
@@ -212,7 +224,7 @@ class MqttEdge:
         for topic, payload in self.source.sample().items():
             await self._send_if_changed(topic, payload)
         stats = {"virtual_time_ns": self.source.virtual_time_ns, **asdict(self.stats)}
-        await self._send_if_changed("telemetry/stats", stats, counted=False)
+        await self._send_if_changed(self.stats_topic, stats, counted=False)
 
     async def _send_if_changed(
         self, topic: str, payload: dict[str, Any], *, counted: bool = True

@@ -51,13 +51,20 @@ class LineFaults:
             self.pending_pls[axis] = n - k
         return LineSignal(line.pulses - k, line.level)
 
+    def take(self, axis: str, pp: LineSignal, np: LineSignal) -> tuple[LineSignal, LineSignal]:
+        """One axis's two lines over an interval less the lost pulses: x, y, z lose them on
+        PP (NP is their sign line), w on the 1PG's FP, then RP."""
+        if axis == "w":
+            return self._take("w", pp), self._take("w", np)
+        return self._take(axis, pp), np
+
     def apply(self, lines: AxisLines) -> AxisLines:
         """One interval's pulse lines per axis (x, y, z: (PP, NP); w: (FP, RP)) less the lost
         pulses."""
         (ppx, npx), (ppy, npy), (ppz, npz), (fp, rp) = lines
         return (
-            (self._take("x", ppx), npx),
-            (self._take("y", ppy), npy),
-            (self._take("z", ppz), npz),
-            (self._take("w", fp), self._take("w", rp)),
+            self.take("x", ppx, npx),
+            self.take("y", ppy, npy),
+            self.take("z", ppz, npz),
+            self.take("w", fp, rp),
         )

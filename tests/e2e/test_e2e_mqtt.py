@@ -108,7 +108,7 @@ def test_a_broker_outage_mid_job_costs_only_telemetry() -> None:
         out, err = job.communicate(timeout=120)
         assert job.returncode == 0, err
         assert "job done: 2 of 2 boxes placed" in out
-        with subscriber(b, f"{PREFIX}/telemetry/stats") as sub:
+        with subscriber(b, f"{PREFIX}/telemetry/emulator") as sub:
             stats = sub.wait_for(lambda m: m.payload["connects"] == 2, timeout_s=30).payload
         assert stats["dropped"] > 0
         code, tail, _ = emu.stop(signal.SIGINT)

@@ -7,11 +7,15 @@ import asyncio
 import contextlib
 import hashlib
 import json
+import re
 import signal
 import subprocess
 import sys
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import Any
+
+from pyModbusTCP.client import ModbusClient
 
 from cellspec.description import CellDescription
 from hmi.client import PlcClient
@@ -19,6 +23,7 @@ from hmi.job import run_job
 from hmi.links import LockstepLink
 from hmi.plan import plan_job
 from protocols.fieldlink_runtime import LinkedCell
+from tests.helpers.e2e import read_line
 
 SEPARATE = (
     ("drive", "--axis", "x"),
@@ -29,6 +34,40 @@ SEPARATE = (
 )
 ONE_STATION = (("mechanics", "--drives", "x,y,z,w"),)
 STOP_TIMEOUT_S = 10.0
+BANNER = re.compile(r"Modbus TCP on (?P<host>[\d.]+):(?P<port>\d+), field link on (?P<link>\S+),")
+
+
+def cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "palletizer.cli", *args]
+
+
+@dataclass
+class Plc:
+    proc: subprocess.Popen[str]
+    modbus: ModbusClient
+    link: str
+    port: int
+
+
+@contextlib.contextmanager
+def running_plc(*args: str) -> Iterator[Plc]:
+    """`palletizer plc` on free ports (Modbus, field link) with a pyModbusTCP client to it."""
+    link = () if "--link" in args else ("--link", "127.0.0.1:0")
+    proc = subprocess.Popen(
+        cli("plc", "--port", "0", "--log-level", "warning", *link, *args),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = read_line(proc.stdout, 20.0)
+        m = BANNER.search(line)
+        assert m is not None, (line, proc.stderr.read() if proc.poll() is not None else "")
+        client = ModbusClient(host=m["host"], port=int(m["port"]), timeout=3.0)
+        yield Plc(proc, client, m["link"], int(m["port"]))
+        client.close()
+    finally:
+        stop(proc)
 
 
 def start_service(args: tuple[str, ...], link: str) -> subprocess.Popen[str]:

@@ -10,60 +10,29 @@ and a homing bring the cell back.
 
 from __future__ import annotations
 
-import contextlib
-import re
 import signal
 import socket
 import subprocess
-import sys
 import time
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from pyModbusTCP.client import ModbusClient
 
 from protocols.contract import INDEX
-from tests.helpers.e2e import read_line
-from tests.helpers.services import SEPARATE, field_services, start_service, stop
+from tests.helpers.services import (
+    SEPARATE,
+    Plc,
+    cli,
+    field_services,
+    running_plc,
+    start_service,
+    stop,
+)
 
-BANNER = re.compile(r"Modbus TCP on (?P<host>[\d.]+):(?P<port>\d+), field link on (?P<link>\S+),")
 X_Y_INP, X_Y_ALM, X_RD = 0o16, 0o22, 0o25  # the cell's wiring (docs/cell.md)
 X_INPUTS_ADDRESS = 0x3400  # discrete inputs: X from 0x3400 (docs/modbus.md)
 Y_DRIVE_ALARM_BIT = 1 << 1
-
-
-@dataclass
-class Plc:
-    proc: subprocess.Popen[str]
-    modbus: ModbusClient
-    link: str
-    port: int
-
-
-def _cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "palletizer.cli", *args]
-
-
-@contextlib.contextmanager
-def running_plc(*args: str) -> Iterator[Plc]:
-    link = () if "--link" in args else ("--link", "127.0.0.1:0")
-    proc = subprocess.Popen(
-        _cli("plc", "--port", "0", "--log-level", "warning", *link, *args),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        line = read_line(proc.stdout, 20.0)
-        m = BANNER.search(line)
-        assert m is not None, (line, proc.stderr.read() if proc.poll() is not None else "")
-        client = ModbusClient(host=m["host"], port=int(m["port"]), timeout=3.0)
-        yield Plc(proc, client, m["link"], int(m["port"]))
-        client.close()
-    finally:
-        stop(proc)
 
 
 def _wait(what: str, done: Callable[[], bool], timeout_s: float = 180.0) -> None:
@@ -159,7 +128,7 @@ def _free_port() -> int:
 
 
 def _probe(port: int) -> str:
-    r = subprocess.run(_cli("health", "--port", str(port)), capture_output=True, text=True,
+    r = subprocess.run(cli("health", "--port", str(port)), capture_output=True, text=True,
                        timeout=30, check=False)  # fmt: skip
     return r.stdout
 
@@ -168,7 +137,7 @@ def test_sigterm_stops_every_service_with_status_0_and_frees_its_ports() -> None
     health = _free_port()
     with running_plc("--speed", "1", "--health-port", str(health)) as plc:
         probe = subprocess.run(
-            _cli("health", "--port", str(health)),
+            cli("health", "--port", str(health)),
             capture_output=True,
             text=True,
             timeout=30,
@@ -180,7 +149,7 @@ def test_sigterm_stops_every_service_with_status_0_and_frees_its_ports() -> None
                 "running",
                 lambda: (
                     subprocess.run(
-                        _cli("health", "--port", str(health)),
+                        cli("health", "--port", str(health)),
                         capture_output=True,
                         timeout=30,
                         check=False,
@@ -215,7 +184,7 @@ def test_sigterm_stops_every_service_with_status_0_and_frees_its_ports() -> None
     ],
 )
 def test_a_bad_flag_gets_one_clear_line_and_status_2(args: tuple[str, ...], message: str) -> None:
-    r = subprocess.run(_cli(*args), capture_output=True, text=True, timeout=30, check=False)
+    r = subprocess.run(cli(*args), capture_output=True, text=True, timeout=30, check=False)
     assert r.returncode == 2
     last = r.stderr.strip().splitlines()[-1]
     assert last.startswith(f"palletizer {args[0]}: error:") and message in last
@@ -224,7 +193,7 @@ def test_a_bad_flag_gets_one_clear_line_and_status_2(args: tuple[str, ...], mess
 @pytest.mark.parametrize("service", ["plc", "drive", "mechanics", "health"])
 def test_every_service_has_help(service: str) -> None:
     r = subprocess.run(
-        _cli(service, "--help"), capture_output=True, text=True, timeout=30, check=False
+        cli(service, "--help"), capture_output=True, text=True, timeout=30, check=False
     )
     assert r.returncode == 0 and f"usage: palletizer {service}" in r.stdout
 
@@ -232,7 +201,7 @@ def test_every_service_has_help(service: str) -> None:
 def test_a_drive_with_no_plc_to_join_says_so_in_one_line() -> None:
     port = _free_port()
     r = subprocess.run(
-        _cli("drive", "--axis", "x", "--link", f"127.0.0.1:{port}", "--connect-timeout-s", "0.3"),
+        cli("drive", "--axis", "x", "--link", f"127.0.0.1:{port}", "--connect-timeout-s", "0.3"),
         capture_output=True,
         text=True,
         timeout=30,
@@ -249,7 +218,7 @@ def test_all_services_in_one_process_run_the_cell_over_a_unix_socket(tmp_path: P
                      "--health-port", str(health)) as plc:  # fmt: skip
         _wait("clock running", lambda: plc.modbus.read_coils(0, 1) is not None)
         _wait("servo ready", lambda: _m(plc, "st_servo_ready"))
-        probe = subprocess.run(_cli("health", "--port", str(health)), capture_output=True,
+        probe = subprocess.run(cli("health", "--port", str(health)), capture_output=True,
                                text=True, timeout=30, check=False)  # fmt: skip
         assert probe.returncode == 0
         assert probe.stdout.startswith("ok plc") and "field=mechanics,w,x,y,z" in probe.stdout

@@ -23,9 +23,10 @@ def test_the_documented_tree_is_what_the_cell_publishes() -> None:
     sample = CellTelemetry(make_cell()).sample()
     axes = {t.replace("/x/", "/<a>/") for t in sample if "/x/" in t}
     plain = {t for t in sample if not re.search(r"/[xyzw]/", t)}
-    published = axes | plain | {"service/emulator", "telemetry/stats"}
+    published = axes | plain | {"service/<service>", "telemetry/<service>"}
     assert documented_topics() - {"fault/<path>", "reply/fault/<path>"} == published
-    assert {t for t in sample if "/w/" in t} == {"axis/w/position", "drive/w/alarm"}
+    assert {t for t in sample if "/w/" in t} == {"axis/w/position", "drive/w/alarm",
+                                                 "drive/w/encoder"}  # fmt: skip
 
 
 def test_payloads_follow_the_cell() -> None:

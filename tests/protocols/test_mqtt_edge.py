@@ -115,16 +115,19 @@ def test_topic_tree_birth_units_and_virtual_time() -> None:
         assert birth.payload == {"online": True, "service": "emulator", "faults_allowed": True}
         with subscriber(b, f"{PREFIX}/service/#") as late:  # retained: a late client sees it
             assert late.wait_for(lambda m: True).retained
-        want = {"plc/status", "job/progress", "switches", "telemetry/stats"} | {
+        want = {"plc/status", "job/progress", "switches", "robot/joints", "gripper",
+                "telemetry/emulator"} | {
             f"{kind}/{a}/{leaf}" for a in "xyzw" for kind, leaf in
-            (("axis", "position"), ("drive", "alarm"))
+            (("axis", "position"), ("drive", "alarm"), ("drive", "encoder"))
         }  # fmt: skip
         for topic in sorted(want):
             m = sub.wait_for(lambda m, t=topic: m.topic == f"{PREFIX}/{t}")
             assert isinstance(m.payload["virtual_time_ns"], int)
         pos = sub.wait_for(on("axis/x/position", lambda p: True)).payload
-        assert set(pos) == {"virtual_time_ns", "command_pls", "encoder_pls", "joint_mm"}
-        assert "joint_deg" in sub.wait_for(on("axis/y/position", lambda p: True)).payload
+        assert set(pos) == {"virtual_time_ns", "command_pls"}
+        joints = sub.wait_for(on("robot/joints", lambda p: True)).payload
+        assert set(joints) == {"virtual_time_ns", "x_mm", "y_deg", "z_deg", "w_deg"}
+        assert "encoder_pls" in sub.wait_for(on("drive/y/encoder", lambda p: True)).payload
         status = sub.wait_for(on("plc/status", lambda p: True)).payload
         assert status["homed"] and status["alarm_bits"] == 0 and status["powered"]
 
@@ -165,7 +168,7 @@ def test_every_fault_is_answered_and_shows_on_the_signals() -> None:
         sub.wait_for(on("plc/status", lambda p: not p["powered"]))
         assert command(b, sub, "power", {"on": True})["ok"]
         sub.wait_for(on("plc/status", lambda p: p["powered"] and not p["homed"]))
-        stats = sub.wait_for(on("telemetry/stats", lambda p: p["faults_applied"] == 10))
+        stats = sub.wait_for(on("telemetry/emulator", lambda p: p["faults_applied"] == 10))
         assert stats.payload["faults_refused"] == 0
 
 
@@ -203,7 +206,7 @@ def test_never_more_than_one_message_per_topic_per_scan() -> None:
     for m in got:
         if "virtual_time_ns" in m.payload and not m.retained:
             by_topic.setdefault(m.topic, []).append(m.payload["virtual_time_ns"])
-    assert by_topic[f"{PREFIX}/telemetry/stats"]
+    assert by_topic[f"{PREFIX}/telemetry/emulator"]
     for topic, times in by_topic.items():
         assert len(times) == len(set(times)), f"{topic}: two messages in one scan: {times}"
 
