@@ -49,6 +49,7 @@ __all__ = [
 ]
 
 Pulses4 = tuple[int, int, int, int]
+HOME_TIMEOUT_S = 600.0  # homing's default allowance, PLC seconds at real time (ours)
 
 
 @dataclass(frozen=True, slots=True)
@@ -205,7 +206,7 @@ class PlcClient:
                 raise HmiTimeoutError(f"{what} did not finish within {timeout_s:.1f} s")
             await link.sleep(self.poll_interval_s)
 
-    async def home(self, *, timeout_s: float = 600.0) -> PlcStatus:
+    async def home(self, *, timeout_s: float = HOME_TIMEOUT_S) -> PlcStatus:
         await self.command("cmd_home")
         return await self.wait_for(
             lambda s: s.homed and not s.flag("st_homing"),

@@ -19,7 +19,7 @@ from typing import Any
 from cellspec.loader import load_cell
 from emulator.cell import AXES, Cell
 from emulator.plc.positioning.devices import M_BUSY, m_block
-from hmi.client import PlcClient
+from hmi.client import HOME_TIMEOUT_S, PlcClient
 from hmi.job import JobResult, ProgressBar, run_job
 from hmi.links import ModbusLink
 from hmi.plan import plan_job
@@ -27,8 +27,6 @@ from hmi.plc_kinematics_job import PlcKinematicsResult, run_plc_kinematics_job
 from protocols import contract
 from protocols.modbus_server import ModbusServer
 from protocols.pacing import CellRuntime, precise_event_loop
-
-HOME_TIMEOUT_S = 600.0  # PlcClient.home's default, in simulated-time terms
 
 DEMO_FREE_POLL_S = 0.001  # wall seconds between HMI polls at --speed max (ours)
 

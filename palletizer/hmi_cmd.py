@@ -4,7 +4,7 @@
     palletizer hmi teach                  # read the current pulse coordinates (as TOML)
     palletizer hmi move X Y Z [W]         # linked absolute move (w follows y if omitted)
     palletizer hmi grip | release
-    palletizer hmi run [--boxes N] [--config FILE] [--resume] [--home] [--json]
+    palletizer hmi run [--boxes N] [--config FILE] [--resume] [--home] [--pace F] [--json]
     palletizer hmi status [--config FILE]
     palletizer hmi reset
 
@@ -26,7 +26,7 @@ import time
 from collections.abc import Awaitable, Callable
 
 from cellspec.loader import load_cell
-from hmi.client import HmiError, NoAnswerError, PlcClient
+from hmi.client import HOME_TIMEOUT_S, HmiError, NoAnswerError, PlcClient
 from hmi.job import ProgressBar, move_linked, run_job
 from hmi.kinematics import Kinematics, round_pls
 from hmi.links import ModbusLink
@@ -120,12 +120,27 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                      help="continue an interrupted job from the PLC's box counter D500 "
                      "instead of starting over (which zeroes D500)")  # fmt: skip
     run.add_argument("--home", action="store_true", help="home all axes first")
+    run.add_argument("--pace", type=_pace, default=1.0, metavar="FACTOR",
+                     help="the slowest pace the time-outs allow for, PLC s per wall s "
+                     "(default 1: a real FX3U; e.g. 0.1 for an emulator on a loaded "
+                     "machine)")  # fmt: skip
     run.add_argument("--json", action="store_true",
                      help="no progress bar; print the summary as one JSON object")  # fmt: skip
     st = sub["status"]
     st.add_argument("--boxes", type=boxes, default=None,
                     help="the job's boxes 1..N, to say where it stands (default: all)")  # fmt: skip
     add_config_options(st)
+
+
+def _pace(text: str) -> float:
+    """--pace: a factor > 0 and ≤ 1000."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--pace {text!r}: not a number") from None
+    if not 0 < value <= 1000:  # (also NaN)
+        raise argparse.ArgumentTypeError(f"--pace {text!r}: must be > 0 and ≤ 1000")
+    return value
 
 
 async def _home(plc: PlcClient, args: argparse.Namespace) -> None:
@@ -168,9 +183,10 @@ async def _release(plc: PlcClient, args: argparse.Namespace) -> None:
 
 async def _run(plc: PlcClient, args: argparse.Namespace) -> None:
     job = plan_job(load_cell(args.config), boxes=args.boxes)
+    scale = max(1.0, 1.0 / args.pace)  # wall s per PLC s, for the time-outs
     t0 = time.monotonic()
     if args.home:
-        await plc.home()
+        await plc.home(timeout_s=HOME_TIMEOUT_S * scale)
     homed_s = time.monotonic() - t0
     if args.resume:
         st = await plc.status()
@@ -180,7 +196,7 @@ async def _run(plc: PlcClient, args: argparse.Namespace) -> None:
             print(f"nothing to resume: {st.boxes_placed} of {len(job.boxes)} boxes placed (D500)")
             return
     progress = None if args.json else ProgressBar()
-    result = await run_job(plc, job, on_progress=progress, resume=args.resume)
+    result = await run_job(plc, job, on_progress=progress, resume=args.resume, time_scale=scale)
     if result.resumed is not None and not args.json:
         print(f"resumed: {result.resumed.describe()}")
     if args.json:  # the keys `palletizer demo --json` shares; the rest is what Modbus shows

@@ -18,6 +18,9 @@ from palletizer.cli import main
         (("--timeout", "nan", "status"), "--timeout", "> 0"),
         (("run", "--boxes", "0"), "--boxes", "≥ 1"),
         (("run", "--boxes", "two"), "--boxes", "not a whole number"),
+        (("run", "--pace", "0"), "--pace", "must be > 0 and ≤ 1000"),
+        (("run", "--pace", "nan"), "--pace", "must be > 0 and ≤ 1000"),
+        (("run", "--pace", "slow"), "--pace", "not a number"),
     ],
 )
 def test_bad_flags_exit_2_naming_the_flag(
@@ -36,6 +39,8 @@ def test_good_flags_parse() -> None:
     args = build_parser().parse_args(["hmi", "--port", "65535", "--timeout", "0.5", "run",
                                       "--boxes", "27"])  # fmt: skip
     assert (args.port, args.timeout, args.boxes, args.operation) == (65535, 0.5, 27, "run")
+    assert args.pace == 1.0  # a real FX3U's pace, unless told
+    assert build_parser().parse_args(["hmi", "run", "--pace", "0.1"]).pace == 0.1
 
 
 @pytest.mark.parametrize("value", ["-1", "256", "999", "one"])
