@@ -75,3 +75,41 @@ def test_topics_and_replies() -> None:
     assert faults.reply("power", b"garbage", error="bad") == (
         b'{"fault": "power", "ok": false, "error": "bad"}'
     )
+
+
+def _matches(topic_filter: str, topic: str) -> bool:
+    """MQTT 3.1.1 filter matching (section 4.7): '+' one level, '#' the rest."""
+    f, t = topic_filter.split("/"), topic.split("/")
+    for i, part in enumerate(f):
+        if part == "#":
+            return True
+        if i >= len(t) or (part != "+" and part != t[i]):
+            return False
+    return len(f) == len(t)
+
+
+@pytest.mark.parametrize(
+    ("path", "owner"),
+    [
+        ("drive/x/block", "x"),
+        ("drive/z/alarm", "z"),
+        ("encoder/y/error", "y"),
+        ("pulse/w/lost", "w"),
+        ("switch/z_dog/stuck", "mechanics"),
+        ("switch/x_limit_max/stuck", "mechanics"),
+        ("estop", "plc"),
+        ("power", "plc"),
+    ],
+)
+def test_each_fault_reaches_exactly_the_service_of_its_device(path: str, owner: str) -> None:
+    body = {"stuck": b'{"level": true}', "lost": b'{"pulses": 5}', "power": b'{"on": true}'}
+    cmd = faults.parse_command(path, body.get(path.rpartition("/")[2], b"{}"))
+    assert faults.owner(cmd.kind, cmd.target) == owner
+    hearing = {d for d in faults.DEVICES if any(_matches(f, path)
+                                                for f in faults.topic_filters({d}))}  # fmt: skip
+    assert hearing == {owner}
+    # a process hosting every device hears everything, unknown commands too
+    assert faults.topic_filters(set(faults.DEVICES)) == ("#",)
+    # the mechanics carrying all four drives hears theirs too, not the plc's
+    both = faults.topic_filters({"mechanics", *faults.AXES})
+    assert any(_matches(f, path) for f in both) == (owner != "plc")
