@@ -96,8 +96,10 @@ services:
   demo:
     image: palletizer:local  # the plc's image
     pull_policy: never
+    # --pace 0.1: the time-outs allow for a cell that runs ten times slower than real time
+    # (it is asked for 20x; a busy machine may give it less)
     command: ["hmi", "--host", "plc", "--port", "5020", "--timeout", "10",
-              "run", "--home", "--json"]
+              "run", "--home", "--pace", "0.1", "--json"]
     healthcheck:
       disable: true
     restart: "no"
