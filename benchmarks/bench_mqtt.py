@@ -6,9 +6,15 @@ paced), the HMI job over loopback Modbus TCP, and the MQTT edge (protocols/mqtt.
 1. the cell's speed (simulated s per wall s, free-running) on the same job without and with
    telemetry at --rate-hz, and the ratio (the cost of telemetry);
 2. paced at --speed for the job: messages per wall second published, and the broker's CPU
-   (its utime + stime from /proc over the run, as a share of one core).
+   (its utime + stime from /proc over the run, as a share of one core);
+3. the cabinet: six service processes (palletizer plc, drive x|y|z|w, mechanics) in lockstep
+   (--speed max) on the field link, the job driven over Modbus TCP, without and then with
+   every service publishing at --rate-hz (interleaved rounds, best of each): the cell's speed
+   both ways and their ratio, the messages per wall second all six published, and the
+   broker's CPU over the with-telemetry run (bench_cabinet.py).
 
     python benchmarks/bench_mqtt.py [--quick] [--boxes 2] [--rate-hz 10] [--speed 10]
+                                    [--no-cabinet]
 """
 
 from __future__ import annotations
@@ -16,7 +22,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
-import os
 import socket
 import subprocess
 import sys
@@ -26,23 +31,20 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench_cabinet import cabinet_figures, cpu_s
+
 from cellspec.loader import load_cell
 from emulator.cell import Cell
 from hmi.client import PlcClient
 from hmi.job import run_job
+from hmi.links import ModbusLink
 from hmi.plan import plan_job
 from protocols.cell_telemetry import CellFaults, CellTelemetry
 from protocols.modbus_server import ModbusServer
 from protocols.mqtt import MqttEdge
 from protocols.pacing import CellRuntime, precise_event_loop
 
-TICKS_S = os.sysconf("SC_CLK_TCK")
-
-
-def cpu_s(pid: int) -> float:
-    """utime + stime of a process, seconds (from /proc/PID/stat)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / TICKS_S
+TOPICS = len(CellTelemetry(Cell()).sample()) + 1  # and the edge's counters
 
 
 @contextlib.contextmanager
@@ -86,7 +88,7 @@ async def job_run(
             tasks.append(asyncio.create_task(edge.run(), name="mqtt"))
         try:
             host, mport = server.address
-            async with PlcClient(host=host, port=mport, poll_interval_s=poll_s) as plc:
+            async with PlcClient(ModbusLink(host=host, port=mport), poll_interval_s=poll_s) as plc:
                 await plc.home(timeout_s=600)
                 await run_job(plc, job)
         finally:
@@ -111,6 +113,7 @@ def main() -> None:
     ap.add_argument("--rate-hz", type=float, default=10.0)
     ap.add_argument("--speed", type=float, default=10.0, help="pace of the messages/s run")
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--no-cabinet", action="store_true", help="skip the six-service run")
     a = ap.parse_args()
     boxes, rounds = (1, 1) if a.quick else (a.boxes, a.rounds)
     with mosquitto() as (broker, port):
@@ -128,8 +131,10 @@ def main() -> None:
         sim, wall, published = run(job_run(boxes, a.speed, port, a.rate_hz))
         broker_cpu = cpu_s(broker.pid) - c0  # type: ignore[attr-defined]
         print(f"paced at {a.speed:g}x, {a.rate_hz:g} Hz: {published} messages in {wall:.1f} s "
-              f"= {published / wall:.1f} messages/s (13 topics, on change); broker CPU "
+              f"= {published / wall:.1f} messages/s ({TOPICS} topics, on change); broker CPU "
               f"{100 * broker_cpu / wall:.2f} % of one core")  # fmt: skip
+        if not a.no_cabinet:
+            cabinet_figures(boxes, rounds, port, broker.pid, a.rate_hz)  # type: ignore[attr-defined]
 
 
 if __name__ == "__main__":
