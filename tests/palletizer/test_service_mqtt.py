@@ -64,7 +64,8 @@ def test_each_service_publishes_its_own_devices_topics() -> None:
             assert isinstance(payload["virtual_time_ns"], int)
         for s in SERVICES:  # one counter topic per service
             sub.wait_for(on(f"telemetry/{s}", lambda p: p["connects"] == 1))
-        assert sub.wait_for(on("drive/x/alarm", lambda p: True)).payload["rd"] is True
+        # the drive's own telemetry shows it ready (servo on), as the plc saw RD
+        sub.wait_for(on("drive/x/alarm", lambda p: p["rd"] and p["state"] == "servo-on"))
 
 
 def test_a_fault_is_answered_once_by_the_service_that_hosts_its_device() -> None:
