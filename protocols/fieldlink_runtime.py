@@ -29,6 +29,8 @@ from protocols.fieldlink import AXES, FieldLinkError
 from protocols.fieldlink_master import FieldMaster
 from protocols.pacing import MAX_CATCH_UP_SCANS, precise_event_loop, scans_due, wall_ns_of_scan
 
+LOCKSTEP_YIELD_SCANS = 64  # lockstep: the loop gets a turn at least every this many scans
+
 
 class LinkedPlc:
     """The PLC half plus the field link's master (see the module doc)."""
@@ -102,7 +104,11 @@ class LinkedPlc:
         at speed × wall time (lateness of every scan kept in `lateness_ns`)."""
         if speed is None:
             while True:
-                await self.step(1)
+                for _ in range(LOCKSTEP_YIELD_SCANS):
+                    await self.step(1)
+                # a step awaits only the live stations' answers: with none left it never gives
+                # the loop a turn, and Modbus, the health probe and SIGTERM would wait for ever
+                await asyncio.sleep(0)
         ratio = Fraction(speed).limit_denominator(1_000_000)
         period = self.scan_period_ns
         t0 = clock_ns()

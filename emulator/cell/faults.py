@@ -49,7 +49,7 @@ class LineFaults:
             del self.pending_pls[axis]
         else:
             self.pending_pls[axis] = n - k
-        return LineSignal(line.pulses - k, line.level)
+        return LineSignal(line.pulses - k, line.level, line.zero_stop)
 
     def take(self, axis: str, pp: LineSignal, np: LineSignal) -> tuple[LineSignal, LineSignal]:
         """One axis's two lines over an interval less the lost pulses: x, y, z lose them on

@@ -259,3 +259,17 @@ def test_the_plc_warns_once_when_it_listens_beyond_loopback_with_no_access_contr
         plc.proc.send_signal(signal.SIGTERM)
         _, err = plc.proc.communicate(timeout=10)
     assert "warning" not in err
+
+
+def test_a_lockstep_plc_whose_field_is_gone_still_stops_on_sigterm() -> None:
+    with running_plc("--speed", "max") as plc:
+        with field_services(plc.link, SEPARATE) as procs:
+            _wait("scanning", lambda: len(_d(plc, 8340, 2)) == 2)
+            for p in procs:
+                p.kill()
+                p.wait(10)
+        _wait("every device dead", lambda: not _x(plc, X_RD))  # Modbus is still served
+        plc.proc.send_signal(signal.SIGTERM)
+        out, err = plc.proc.communicate(timeout=10)
+        assert plc.proc.returncode == 0, err
+        assert "palletizer plc: stopped after" in out
