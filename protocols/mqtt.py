@@ -260,7 +260,8 @@ def _raise_if_cancelling() -> None:
 
 
 # Keys that change without news: a payload that differs only in these is not sent again.
-VOLATILE_KEYS = frozenset({"virtual_time_ns", "scans", "published"})
+# (`published` is news: the counter topic follows it, at most once per telemetry tick.)
+VOLATILE_KEYS = frozenset({"virtual_time_ns", "scans"})
 
 
 def _same_apart_from_time(a: dict[str, Any], b: dict[str, Any]) -> bool:

@@ -215,3 +215,13 @@ def make_moving_cell() -> Cell:
     cell = homed_cell()
     set_move(cell, (200_000, 0, 0, 0), (50_000, 0, 0, 0))  # so positions change every scan
     return cell
+
+
+def test_the_counter_topic_follows_what_the_edge_published() -> None:
+    cell = homed_cell()
+    with running(cell) as (_b, sub, et):
+        et.call(lambda: set_move(cell, (40_000, 0, 0, 0), (20_000, 0, 0, 0)))
+        sub.wait_for(on("axis/x/position", lambda p: p["command_pls"] == 40_000))
+        seen = sub.wait_for(on("telemetry/emulator", lambda p: p["published"] > 20)).payload
+        # the retained counter a newcomer reads is no older than one tick
+        assert seen["published"] <= et.call(lambda: et.edge.stats.published)
