@@ -87,7 +87,55 @@ STATUS = (
         "boxes",
     ),
     Entry("boxes_placed_view", "D40", _R, "copy of D500 inside the poll block", "boxes"),
+    Entry(
+        "job_active",
+        "M500",
+        _B,
+        "a job is running: the HMI sets it when a job starts and clears it when the job has "
+        "placed its last box (latched, so an interrupted job stays visible)",
+    ),
+    Entry("job_active_view", "M29", _R, "copy of M500 inside the status bits"),
 )
+
+# The controller lease: one controller commands at a time (docs/register-map.md, "Controller
+# lease"). The HMI writes lease_request_id and lease_request_op in one request; the program
+# answers in its next scan and clears both. A lease not renewed for LEASE_TIMEOUT_S is free.
+LEASE = (
+    Entry("lease_owner", "D50", _R, "id of the controller holding the lease, 0 = free"),
+    Entry(
+        "lease_age", "D51", _R, "time since the owner's last heartbeat (0 while free)", "0.1 s"
+    ),
+    Entry("lease_request_id", "D52", _W, "the requesting controller's id, 1-65535"),
+    Entry(
+        "lease_request_op",
+        "D53",
+        _W,
+        "1 take or renew (the heartbeat; granted if free or already the requester's), "
+        "2 take over (granted whoever holds it), 3 release (by the owner)",
+    ),
+    Entry(
+        "command_from",
+        "D54",
+        _W,
+        "id of the controller whose command bit follows (written just before it; the PLC "
+        "clears it when it takes a command)",
+    ),
+)
+LEASE_TAKE, LEASE_TAKE_OVER, LEASE_RELEASE = 1, 2, 3
+# The program's expiry timer (palletizer.il, T12 K30) and what the HMI sends: a heartbeat
+# every LEASE_HEARTBEAT_S leaves six chances before the lease expires (R, our choice).
+LEASE_TIMEOUT_S = 3.0
+LEASE_HEARTBEAT_S = 0.5
+# Commands a non-owner may always send: stopping must work whoever holds the lease.
+UNLEASED_COMMANDS = ("cmd_estop", "cmd_stop")
+
+# Homing or a move without progress (no current value changed) for WATCHDOG_S: alarm bit 12
+# or 13, motion stopped (palletizer.il, T10/T11 K20; the bound is explained there).
+WATCHDOG_S = 2.0
+
+# The program's own state: devices it keeps for itself, not part of the contract. A client
+# that writes them causes a fault (cmd_reset then cmd_home recovers, after any writes).
+PROGRAM_OWN = (("M", 460, 499), ("D", 150, 199))
 
 
 def _per_axis(
@@ -118,10 +166,14 @@ ALARM_BITS: dict[int, str] = {
     9: "command refused: homing or a move is running",
     10: "move refused: an axis with frequency 0 is not at its target",
     11: "move refused: a target or a frequency outside the accepted range",
+    12: f"homing watchdog: no axis made progress for {WATCHDOG_S:g} s",
+    13: f"move watchdog: no axis made progress for {WATCHDOG_S:g} s",
+    14: "a current value (D8340, D8350, D8360) was written while its output was idle",
+    15: "command refused: another controller holds the lease (see lease_owner)",
 }
 # The faults: these bits stop motion (the axes decelerate, homing ends). The other bits are
 # refusals, information only: the command was not taken, whatever was running goes on.
-STOPS_MOTION: tuple[int, ...] = (0, 1, 2, 3, 4, 6, 7, 8)
+STOPS_MOTION: tuple[int, ...] = (0, 1, 2, 3, 4, 6, 7, 8, 12, 13, 14)
 STOPS_MOTION_MASK = sum(1 << bit for bit in STOPS_MOTION)
 
 # What the program accepts in a move (the FX3U's DDRVA and the FX2N-1PG take the same ranges,
@@ -171,7 +223,18 @@ RECOVERY: tuple[Recovery, ...] = (
         (8,), "cmd_reset (also resets the 1PG, BFM#25 b0); the current values stay valid", False
     ),
     Recovery(
-        (5, 9, 10, 11),
+        (12, 14),
+        "cmd_reset, then cmd_home (st_homed OFF: the homing did not end, or the current value "
+        "no longer says where the axis is)",
+        True,
+    ),
+    Recovery(
+        (13,),
+        "cmd_reset; the current values stay valid (they count the pulses the PLC sent)",
+        False,
+    ),
+    Recovery(
+        (5, 9, 10, 11, 15),
         "the next accepted cmd_move or cmd_home, or cmd_reset; nothing stopped",
         False,
     ),
@@ -182,7 +245,7 @@ POLL_FIRST = 20
 POLL_COUNT = 118 - POLL_FIRST
 STATUS_BITS_FIRST_M = 10
 
-ENTRIES = COMMANDS + STATUS + TARGETS + FREQUENCIES + POSITIONS
+ENTRIES = COMMANDS + STATUS + LEASE + TARGETS + FREQUENCIES + POSITIONS
 BY_NAME = {e.name: e for e in ENTRIES}
 # name -> device index (M n or the low word D n), parsed once for the callers' hot paths
 INDEX = {e.name: e.ref.index for e in ENTRIES}

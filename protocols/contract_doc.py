@@ -37,6 +37,7 @@ def render() -> str:
         ("Commands (the HMI sets the bit; the PLC clears it when it takes the command)",
          contract.COMMANDS),
         ("Status", contract.STATUS),
+        ("Controller lease (one controller commands at a time)", contract.LEASE),
         ("Targets, pulse coordinates (32-bit, low word first)", contract.TARGETS),
         ("Frequencies (32-bit, low word first; eqs. 17-18)", contract.FREQUENCIES),
         ("Current values, copied every scan (32-bit, low word first)", contract.POSITIONS),
@@ -51,7 +52,7 @@ def render() -> str:
                 f"{e.meaning} | {e.units or '-'} |"
             )
         lines.append("")
-    lines += _thirty_two_bit() + _ranges() + _alarms()
+    lines += _lease() + _own() + _thirty_two_bit() + _ranges() + _alarms()
     lines += [DOC_END]
     return "\n".join(lines)
 
@@ -90,6 +91,51 @@ def pymodbus_snippet(host: str = HOST, port: int = PORT) -> str:
             "c.close()",
         ]
     )
+
+
+def _lease() -> list[str]:
+    c = contract
+    return [
+        "### How the lease works",
+        "",
+        f"- take: write `lease_request_id` = your id and `lease_request_op` = {c.LEASE_TAKE} in"
+        " one request (FC10); the PLC grants it in its next scan if the lease is free or"
+        " already yours, and clears both registers; read `lease_owner` to see who has it.",
+        f"- heartbeat: the same request, at least every {c.LEASE_HEARTBEAT_S:g} s (the HMI's"
+        f" rate); a lease without one for {c.LEASE_TIMEOUT_S:g} s is free again (`lease_age`"
+        " counts up to it). Expiry frees the lease and stops nothing.",
+        f"- take over: op {c.LEASE_TAKE_OVER} (`palletizer hmi ... --take-over`); release: op"
+        f" {c.LEASE_RELEASE}, by the owner.",
+        "- commands: while a lease is held, write `command_from` = your id, then the command"
+        " bit. A command bit set by anyone else is cleared and refused with bit 15 (nothing"
+        f" stops); {' and '.join(f'`{n}`' for n in c.UNLEASED_COMMANDS)} are always taken."
+        " With no lease held every command is taken, as before (a raw Modbus client needs none).",
+        "- the id and the command bit are two requests: a client that sets a command bit"
+        " without writing `command_from` in the one scan between them is taken as the owner."
+        " The lease keeps cooperating controllers apart; it is not access control (that is"
+        " `palletizer emulator --allow-from`, `--writable`, docs/modbus.md).",
+        "",
+    ]
+
+
+def _own() -> list[str]:
+    spans = ", ".join(f"{k}{a}-{k}{b}" for k, a, b in contract.PROGRAM_OWN)
+    return [
+        "### The program's own devices: writing them is a fault",
+        "",
+        f"The program keeps its state in {spans} (and in the devices its comments name:"
+        " homing phases M300-M313, arrivals M320-M324, the 1PG command bits M60-M75). They are"
+        " not part of the contract: a client that writes them causes a fault, like editing a"
+        " running PLC's memory. The status devices above are copies the program writes every"
+        " scan: writing them changes nothing (st_homed forced ON is OFF again in the next"
+        " scan). The program re-writes its homing constants (D0, D10, the D8342-D8369 speeds"
+        " and times) when it takes `cmd_home`, re-reads the current values before the move"
+        " checks use them, and sets bit 14 when a current value changes while its output is"
+        f" idle. Watchdogs: homing or a move without progress for {contract.WATCHDOG_S:g} s"
+        " sets bit 12 or 13 and stops motion. After any sequence of writes, `cmd_reset` then"
+        " `cmd_home` brings the cell back (tests/emulator/cell/test_guard_fuzz.py).",
+        "",
+    ]
 
 
 def _thirty_two_bit() -> list[str]:

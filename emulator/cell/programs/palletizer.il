@@ -49,6 +49,131 @@ TO K0 K11 K1000 K1      ; 1PG creep speed (Hz)
 TO K0 K12 K1 K1         ; 1PG zero-point signals counted for zero return
 TO K0 K15 K100 K1       ; 1PG acceleration/deceleration time (ms)
 
+; ---------- guard (issue 13): the program's own state and its working registers ----------
+; The program keeps its own state in M460-M499 and D150-D199 (docs/register-map.md: a client
+; that writes them causes a fault; cmd_reset then cmd_home recovers). The status bits M20-M27
+; the HMI reads are copies: restored here from M460-M467 (saved at the end of every scan), so
+; a client that writes them (forces st_homed, M20) changes nothing.
+LD M8000
+MOV K2M460 K2M20        ; M20-M27 as the last scan left them
+DMOV D8340 D110         ; the current values the move checks compare with, fresh: D110-D117
+DMOV D8360 D112         ; are the HMI's copies, a client may have written them
+DMOV D8350 D114
+DFROM K0 K26 D116 K1
+ZRST M62 M63            ; 1PG command bits the program never sends (BFM#25 b2, b3, b5, b7,
+RST M65                 ; b8, b10-b15): a client that wrote them would hold the 1PG
+ZRST M67 M68
+ZRST M70 M75
+
+; ---------- controller lease (issue 13): commands from one controller at a time ----------
+; The HMI writes D52 (its id) and D53 (1 take or renew = the heartbeat, 2 take over, 3 release)
+; in one request; the program answers in the next scan and clears both. It keeps the owner in
+; D150 (published in D50) and the time since the owner's last heartbeat in T12 (D51, 0.1 s);
+; after 3 s without one the lease is free again (contract.LEASE_TIMEOUT_S). While a lease is
+; held, a command bit set by anyone but the owner (whose id is in D54, written just before the
+; bit) is cleared and refused with bit 15 (M45); cmd_stop and cmd_estop are always taken.
+LD= D150 K0             ; free, or already ours: take or renew
+OR= D150 D52
+AND= D53 K1
+LD= D53 K2              ; take over, whoever holds it
+ORB
+AND<> D52 K0
+OUT M480                ; granted this scan (the heartbeat)
+LD M480
+MOV D52 D150
+LD= D53 K3              ; release, by the owner only
+AND= D52 D150
+MOV K0 D150
+LD<> D52 K0
+OR<> D53 K0
+FMOV K0 D52 K2          ; the request is answered
+LD<> D150 K0
+ANI M480
+OUT T12 K30             ; the heartbeat timer (3 s, contract.LEASE_TIMEOUT_S)
+LD T12
+MOV K0 D150             ; expired: the lease is free
+LD M8000
+MOV D150 D50            ; lease_owner
+MOV T12 D51             ; lease_age, 0.1 s
+LD<> D150 K0
+AND<> D54 D150
+OUT M481                ; a command bit now comes from a non-owner
+LD M481
+AND M10
+RST M10
+SET M45
+LD M481
+AND M11
+RST M11
+SET M45
+LD M481
+AND M12
+RST M12
+SET M45
+LD M481
+AND M13
+RST M13
+SET M45
+LD M481
+AND M14
+RST M14
+SET M45
+LD M10
+OR M11
+OR M12
+OR M13
+OR M14
+MOV K0 D54              ; taken: the next command names its sender again
+LD M500
+OUT M29                 ; job_active (M500, latched: the HMI sets it at job start and clears
+                        ; it when the job ends), inside the status bits
+
+; ---------- guard (issue 13): constants and current values ----------
+; A homing runs on constants a client may have written (D0 = 0 made the run to the rear limit
+; wait for ever): when cmd_home comes they are written again, the first-scan values (keep
+; both equal), and the positioning flags the program leaves OFF go back OFF.
+LD M10
+DMOV K50000 D0
+DMOV K0 D10
+MOV K0 D8342            ; bias speeds (power-on 0)
+MOV K0 D8352
+MOV K0 D8362
+MOV K1000 D8345
+DMOV K50000 D8346
+MOV K100 D8348
+MOV K100 D8349
+MOV K1000 D8355
+DMOV K50000 D8356
+MOV K100 D8358
+MOV K100 D8359
+MOV K1000 D8365
+DMOV K50000 D8366
+MOV K100 D8368
+MOV K100 D8369
+RST M8342               ; zero-return direction, DOG and zero-signal logic: not reversed
+RST M8345
+RST M8346
+RST M8352
+RST M8355
+RST M8356
+RST M8362
+RST M8365
+RST M8366
+; A current value that changed while its output was idle was written from outside (FC06/FC10
+; on D8340/D8350/D8360: 400000 sent the next move into the front limit): the reference is
+; lost, alarm bit 14 (M44), home again. M470-M472: the outputs in use at the end of the last
+; scan, D160-D165 their current values then.
+LDI M470
+ANDD<> D8340 D160
+LDI M471
+ANDD<> D8350 D162
+ORB
+LDI M472
+ANDD<> D8360 D164
+ORB
+ANI M8002
+SET M44
+
 ; ---------- inputs to flags ----------
 LD M8000
 OUT M8341               ; DSZR clear signal on Y004 (x), Y005 (z), Y006 (y): clears the droop
@@ -139,6 +264,13 @@ LD M19
 OR M34
 RST M20                 ; the servos dropped their droop (a drive alarm, the emergency stop, a
                         ; stroke end): the reference is lost, home again
+LD M42                  ; guard (issue 13): the watchdogs (bits 12, 13) and a written current
+OR M43                  ; value (bit 14) stop motion as the faults above do (M52 is OUT
+OR M44                  ; above: SET adds them for the rest of this scan)
+SET M52
+LD M42                  ; a homing that stalled or a written current value: not homed
+OR M44
+RST M20
 LD M27
 OUT M8349               ; emergency stop: immediate pulse stop on Y000-Y002
 OUT M8359
@@ -488,6 +620,40 @@ LD M8000
 MOV K4M60 D60
 TO K0 K25 D60 K1        ; 1PG operation command
 
+; ---------- guard (issue 13): watchdogs on homing and moves ----------
+; Progress: a current value (D110-D117, read at the top of this scan) differs from the last
+; scan's (D170-D177). Homing or a move without progress for 2 s sets bit 12 (M42) or bit 13
+; (M43), which stops motion. The bound: the slowest motion is a move at 10 Hz (a pulse every
+; 0.1 s, the first 0.14 s after the start on the 100 ms ramp); homing creeps at 1 kHz; a phase
+; change stands still for a deceleration (100 ms) and the 20 ms clear signal; the drives
+; settle into INP within a few scans: 2 s is over ten times the longest standstill.
+LDD<> D110 D170
+ORD<> D112 D172
+ORD<> D114 D174
+ORD<> D116 D176
+OUT M482                ; progress this scan
+LD M21
+ANI M482
+OUT T10 K20             ; homing watchdog, 2 s (contract.WATCHDOG_S)
+LD T10
+SET M42
+LD M22
+ANI M482
+OUT T11 K20             ; move watchdog, 2 s
+LD T11
+SET M43
+LDP M21                 ; a homing starts: no axis is homed yet (a client may have set them)
+ZRST M310 M313
+LD M17                  ; an accepted move or homing clears the lease refusal, as the other
+LDP M21                 ; refusals
+ORB
+RST M45
+LD M8000
+DMOV D110 D170
+DMOV D112 D172
+DMOV D114 D174
+DMOV D116 D176
+
 ; ---------- current values for the HMI ----------
 LD M8000
 DMOV D8340 D110         ; x
@@ -500,4 +666,17 @@ OUT M26                 ; HMI reads at END is consistent
 LD M8000
 DMOV K8M10 D20          ; status bits M10-M41 for the HMI's one-block poll
 MOV D500 D40            ; boxes placed, inside the poll block
+
+; ---------- guard (issue 13): the program's own state, kept for the next scan ----------
+LD M8000
+MOV K2M20 K2M460        ; the status bits M20-M27 (restored from here at the top)
+DMOV D8340 D160         ; the current values of Y000, Y001, Y002 and whether each output was
+DMOV D8350 D162         ; in use: a value that changes while its output is idle was written
+DMOV D8360 D164         ; from outside
+LD M8340
+OUT M470
+LD M8350
+OUT M471
+LD M8360
+OUT M472
 END

@@ -2,9 +2,9 @@
 and a refusal is information, not a fault: it does not stop what is running.
 
 Refusal bits (the register contract): 5 not homed, 9 busy, 10 an axis with frequency 0 is not
-at its target, 11 a target or frequency outside the accepted range. The ranges are those of
-the FX3U's DDRVA and the FX2N-1PG (docs/hardware.md#positioning-instructions: ±999,999
-pulses, 10-100,000 Hz).
+at its target, 11 a target or frequency outside the accepted range, 15 another controller holds
+the lease. The ranges are those of the FX3U's DDRVA and the FX2N-1PG
+(docs/hardware.md#positioning-instructions: ±999,999 pulses, 10-100,000 Hz).
 """
 
 from __future__ import annotations
@@ -53,9 +53,9 @@ def test_the_contract_ranges_are_the_hardware_ranges() -> None:
 
 def test_refusal_bits_do_not_stop_motion_and_every_other_bit_does() -> None:
     refusals = {b for b, text in contract.ALARM_BITS.items() if "refused" in text}
-    assert refusals == {5, 9, 10, 11}
+    assert refusals == {5, 9, 10, 11, 15}
     assert set(contract.STOPS_MOTION) == set(contract.ALARM_BITS) - refusals
-    assert contract.STOPS_MOTION_MASK == 0b1_1101_1111  # bits 0-4 and 6-8
+    assert contract.STOPS_MOTION_MASK == 0b0111_0001_1101_1111  # bits 0-4, 6-8 and 12-14
 
 
 def test_a_second_move_while_moving_is_refused_with_bit_9_and_the_move_goes_on() -> None:
