@@ -10,11 +10,19 @@ Rules that matter to an operator:
   raises `ConnectionLostError` and never resends it (the PLC may or may not have seen it);
 - an alarm seen while waiting raises `PlcAlarmError` with the alarm bits spelled out, once the
   PLC has taken the command (an alarm before it may be one the command clears);
-- every wait has a timeout (`HmiTimeoutError`), in the link's clock.
+- every wait has a timeout (`HmiTimeoutError`), in the link's clock;
+- with an `owner_id` the client holds the PLC's controller lease while it is open
+  (docs/register-map.md, "How the lease works"): it takes the lease on entry (refused with
+  `LeaseHeldError` naming the owner, unless `take_over`), renews it every
+  `contract.LEASE_HEARTBEAT_S` of its waits, names itself in `command_from` before each command
+  and releases the lease on exit. Without one it commands as before (taken while no lease is
+  held).
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
@@ -25,6 +33,7 @@ from hmi.errors import (
     ConnectionLostError,
     HmiError,
     HmiTimeoutError,
+    LeaseHeldError,
     ModbusRefusedError,
     NoAnswerError,
     PlcAlarmError,
@@ -37,6 +46,7 @@ __all__ = [
     "ConnectionLostError",
     "HmiError",
     "HmiTimeoutError",
+    "LeaseHeldError",
     "LockstepLink",
     "ModbusLink",
     "ModbusRefusedError",
@@ -60,6 +70,8 @@ class PlcStatus:
     targets_pls: Pulses4
     positions_pls: Pulses4
     boxes_placed: int
+    lease_owner: int = 0  # 0: free
+    lease_age_s: float = 0.0  # since the owner's last heartbeat
 
     def flag(self, name: str) -> bool:
         return bool(self.bits >> (contract.INDEX[name] - contract.STATUS_BITS_FIRST_M) & 1)
@@ -91,7 +103,15 @@ class PlcStatus:
                            ("st_estop", "EMERGENCY STOP"), ("st_alarm", "ALARM")):  # fmt: skip
             if self.flag(flag):
                 state += f", {text}"
-        return f"state: {state}\nflags: {' '.join(on) or '-'}\nalarms: {alarms}\n{where}: {pos}"
+        lease = (
+            f"held by controller {self.lease_owner} (heartbeat {self.lease_age_s:.1f} s ago)"
+            if self.lease_owner
+            else "free"
+        )
+        return (
+            f"state: {state}\nflags: {' '.join(on) or '-'}\nalarms: {alarms}\n{where}: {pos}"
+            f"\nlease: {lease}"
+        )
 
 
 def _s32(lo: int, hi: int) -> int:
@@ -111,19 +131,39 @@ class PlcClient:
     `async with PlcClient(LockstepLink(cell)) as plc:`."""
 
     def __init__(
-        self, link: Link, *, poll_interval_s: float = 0.0, settle_fraction: float = 0.0
+        self,
+        link: Link,
+        *,
+        poll_interval_s: float = 0.0,
+        settle_fraction: float = 0.0,
+        owner_id: int | None = None,
+        take_over: bool = False,
     ) -> None:
         """`settle_fraction`: the part of a move's expected duration (`move(expected_s=)`) not
         polled. 0 over TCP, where the PLC's pace is not known; e.g. 0.9 in lockstep, where it
-        saves most polls and changes nothing (the scans run all the same)."""
+        saves most polls and changes nothing (the scans run all the same). `owner_id`
+        (1-65535): hold the controller lease while open; `take_over`: take it from whoever
+        holds it."""
         if not 0.0 <= settle_fraction < 1.0:
             raise ValueError(f"settle_fraction {settle_fraction} must lie in [0, 1)")
+        if owner_id is not None and not 1 <= owner_id <= 0xFFFF:
+            raise ValueError(f"owner_id {owner_id} must lie in 1..65535")
         self.link = link
         self.poll_interval_s = poll_interval_s
         self.settle_fraction = settle_fraction
+        self.owner_id = owner_id
+        self.take_over = take_over
+        self._holding = False
+        self._renewed_s = 0.0
 
     async def __aenter__(self) -> Self:
         await self.link.open()
+        if self.owner_id is not None:
+            try:
+                await self.acquire(take_over=self.take_over)
+            except BaseException:
+                await self.link.close()
+                raise
         return self
 
     async def __aexit__(
@@ -132,7 +172,69 @@ class PlcClient:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        await self.link.close()
+        try:  # a cancelled client may have a request in flight: its lease expires instead
+            if self._holding and exc_type is not asyncio.CancelledError:
+                with contextlib.suppress(HmiError):
+                    await self.release_lease()
+        finally:
+            await self.link.close()
+
+    # ---- the controller lease ----
+    async def _lease_request(self, op: int) -> None:
+        assert self.owner_id is not None
+        await self.write_registers(contract.INDEX["lease_request_id"], [self.owner_id, op])
+        self._renewed_s = self.link.now_s()
+
+    async def acquire(self, *, take_over: bool = False, timeout_s: float = 5.0) -> None:
+        """Take the lease (or take it over). Raises `LeaseHeldError` when another controller
+        holds it and renews it; a lease whose heartbeat stopped (older than
+        `contract.LEASE_STALE_S`) is waited for until it expires. `HmiTimeoutError` when the
+        PLC does not answer."""
+        op = contract.LEASE_TAKE_OVER if take_over else contract.LEASE_TAKE
+        await self._lease_request(op)
+        first = contract.INDEX["lease_owner"]
+        deadline = self.link.now_s() + timeout_s + 2 * contract.LEASE_TIMEOUT_S
+        while True:
+            owner, age, req_id, _op = await self.read_registers(first, 4)
+            if owner == self.owner_id:
+                self._holding = True
+                return
+            answered = req_id != self.owner_id
+            if answered and owner != 0 and age / 10 < contract.LEASE_STALE_S:
+                raise LeaseHeldError(owner, age / 10)
+            if answered:  # free again, or a stale lease still to expire: ask again
+                await self._lease_request(op)
+            if self.link.now_s() > deadline:
+                if owner != 0:
+                    raise LeaseHeldError(owner, age / 10)
+                raise HmiTimeoutError("the PLC did not answer the lease request in time")
+            await self.link.sleep(max(self.poll_interval_s, 0.05))
+
+    async def release_lease(self) -> None:
+        if self._holding:
+            self._holding = False
+            await self._lease_request(contract.LEASE_RELEASE)
+
+    async def _heartbeat(self, st: PlcStatus | None = None) -> None:
+        """Renew the lease when due; raise if another controller took it over."""
+        if not self._holding:
+            return
+        if st is not None and st.lease_owner not in (0, self.owner_id):
+            self._holding = False
+            raise LeaseHeldError(st.lease_owner, st.lease_age_s, lost=True)
+        due = self.link.now_s() - self._renewed_s >= contract.LEASE_HEARTBEAT_S
+        if st is not None:  # the PLC's own clock too (an emulator may run faster than ours)
+            due = due or st.lease_owner == 0 or st.lease_age_s >= contract.LEASE_HEARTBEAT_S
+        if due:
+            await self._lease_request(contract.LEASE_TAKE)
+
+    async def _sleep(self, seconds: float) -> None:
+        """The link's sleep, cut into heartbeat periods while the lease is held."""
+        while seconds > 0.0:
+            chunk = min(seconds, contract.LEASE_HEARTBEAT_S) if self._holding else seconds
+            await self.link.sleep(chunk)
+            seconds -= chunk
+            await self._heartbeat()
 
     # ---- raw access, each a single request ----
     async def read_registers(self, first: int, count: int) -> list[int]:
@@ -152,19 +254,35 @@ class PlcClient:
             i = contract.INDEX[device] - contract.POLL_FIRST
             return _s32(words[i], words[i + 1])
 
-        boxes_i = contract.INDEX["boxes_placed_view"] - contract.POLL_FIRST
-        alarm_i = contract.INDEX["alarm_code"] - contract.POLL_FIRST
-        return PlcStatus(
+        def word(name: str) -> int:
+            return words[contract.INDEX[name] - contract.POLL_FIRST]
+
+        st = PlcStatus(
             bits=s32("status_bits") & 0xFFFFFFFF,
-            alarm_code=words[alarm_i],
+            alarm_code=word("alarm_code"),
             targets_pls=tuple(s32(f"target_{a}") for a in contract.AXES),  # type: ignore[arg-type]
             positions_pls=tuple(s32(f"position_{a}") for a in contract.AXES),  # type: ignore[arg-type]
-            boxes_placed=words[boxes_i],
+            boxes_placed=word("boxes_placed_view"),
+            lease_owner=word("lease_owner"),
+            lease_age_s=word("lease_age") / 10,
         )
+        await self._heartbeat(st)
+        return st
 
     async def command(self, name: str) -> None:
-        entry = contract.BY_NAME[name]
-        await self.write_bit(entry.device, True)
+        unleased = name in contract.UNLEASED_COMMANDS
+        await self.command_bit(contract.BY_NAME[name].device, unleased=unleased)
+
+    async def command_bit(self, device: str, *, unleased: bool = False) -> None:
+        """Set a command bit; while holding the lease, name this controller in command_from
+        first (cmd_stop and cmd_estop need not: they are always taken)."""
+        if self._holding and not unleased:
+            assert self.owner_id is not None
+            await self.write_registers(contract.INDEX["command_from"], [self.owner_id])
+        await self.write_bit(device, True)
+
+    async def set_job_active(self, active: bool) -> None:
+        await self.write_bit(contract.BY_NAME["job_active"].device, active)
 
     async def wait_for(
         self,
@@ -188,14 +306,17 @@ class PlcClient:
         link = self.link
         deadline = link.now_s() + timeout_s
         if settle_s > 0.0:
-            await link.sleep(settle_s)
+            await self._sleep(settle_s)
         taken = command is None
         while True:
             st = await self.status()
             pending = command is not None and st.flag(command)
             if not pending and not taken:
                 taken = True
-                if st.alarm_code & ~contract.STOPS_MOTION_MASK:
+                refusals = st.alarm_code & ~contract.STOPS_MOTION_MASK
+                if self._holding and st.lease_owner == self.owner_id:
+                    refusals &= ~(1 << contract.LEASE_REFUSAL_BIT)  # another controller's, not ours
+                if refusals:
                     raise PlcRefusedError(st.alarm_code, what)
             if not pending and st.alarm_code & contract.STOPS_MOTION_MASK:
                 raise PlcAlarmError(st.alarm_code, what)

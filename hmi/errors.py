@@ -49,5 +49,18 @@ class PlcRefusedError(PlcAlarmError):
         self.code = code
 
 
+class LeaseHeldError(HmiError):
+    """Another controller holds the PLC's controller lease (or took it over from us)."""
+
+    def __init__(self, owner: int, age_s: float, *, lost: bool = False) -> None:
+        what = "another controller took over" if lost else "another controller holds"
+        super().__init__(
+            f"{what} the PLC's lease: owner {owner} (an HMI's id is its process id), last "
+            f"heartbeat {age_s:.1f} s ago; wait until it has finished (without a heartbeat a "
+            f"lease expires after {contract.LEASE_TIMEOUT_S:g} s), or use --take-over"
+        )
+        self.owner, self.age_s = owner, age_s
+
+
 class HmiTimeoutError(HmiError):
     """A command did not finish in time."""

@@ -113,6 +113,7 @@ async def run_job(
         await plc.clear_box_count()
         approach = True
         steps = [Step(b.number, s) for b in job.boxes for s in b.segments]
+    await plc.set_job_active(True)  # latched: `status` tells an interrupted job from a done one
 
     def report(box: int, seg: int, label: str) -> None:
         if on_progress is not None:
@@ -146,6 +147,7 @@ async def run_job(
             await plc.release(timeout_s=GRIP_TIMEOUT_S * max(1.0, time_scale))
         if seg.number == len(job.boxes[step.box - 1].segments):
             report(step.box, seg.number, "done")
+    await plc.set_job_active(False)
     final = await plc.status()
     result.boxes_placed_plc = final.boxes_placed
     result.wall_s = time.monotonic() - t0

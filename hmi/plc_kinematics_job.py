@@ -50,7 +50,7 @@ async def send_setup(plc: PlcClient, cell: CellDescription) -> None:
 async def move_to_point(plc: PlcClient, box: int, point: str) -> PlcStatus:
     """Box number and point index, then M18: the PLC plans and runs the linked move."""
     await plc.write_registers(kc.INDEX["box_number"], [box, kc.POINTS.index(point)])
-    await plc.write_bit(kc.CMD_MOVE_POINT.device, True)
+    await plc.command_bit(kc.CMD_MOVE_POINT.device)
     st = await plc.wait_for(
         lambda s: (
             not (s.bits >> _M18_BIT) & 1 and s.flag("st_move_done") and not s.flag("st_moving")

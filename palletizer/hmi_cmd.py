@@ -8,6 +8,11 @@
     palletizer hmi status [--config FILE]
     palletizer hmi reset
 
+Every operation that commands the PLC (home, move, grip, release, run, reset) holds the PLC's
+controller lease while it runs (docs/register-map.md): one that finds another controller's
+lease prints one line naming the owner and exits 1 without commanding anything; `--take-over`
+takes the lease anyway. `teach` and `status` only read.
+
 The connection options may stand before or after the operation. Each command prints what it
 did; an alarm, a lost connection or a time-out prints one clear line and exits 1 (the PLC is
 left as it is; nothing is retried). Ctrl-C, SIGTERM or SIGHUP during `home`, `move` or `run`
@@ -20,6 +25,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import os
 import signal
 import sys
 import time
@@ -39,6 +45,7 @@ from protocols.pacing import CountingCore
 
 STOP_TIMEOUT_S = 10.0  # after a signal: how long the axes may take to stand (ours)
 _MOTION = ("home", "move", "run")  # the operations a signal stops with cmd_stop
+_READ_ONLY = ("teach", "status")  # the operations that need no lease
 
 
 def _connection_options(p: argparse.ArgumentParser, *, after: bool) -> None:
@@ -57,6 +64,8 @@ def _connection_options(p: argparse.ArgumentParser, *, after: bool) -> None:
                    "0, 255 and its own --unit)")  # fmt: skip
     p.add_argument("--timeout", type=positive_seconds("--timeout"), default=default(3.0),
                    help="per-request time-out, s (default 3)")  # fmt: skip
+    p.add_argument("--take-over", action="store_true", default=default(False),
+                   help="take the PLC's controller lease even if another HMI holds it")  # fmt: skip
 
 
 _DESCRIPTIONS = {
@@ -209,7 +218,14 @@ async def _status(plc: PlcClient, args: argparse.Namespace) -> None:
     st = await plc.status()
     print(st.describe())
     print(f"boxes placed: {st.boxes_placed}")
+    if not st.flag("job_active_view"):  # the HMI clears it when a job has placed its last box
+        print(f"job: none active; the last job ended with {st.boxes_placed} boxes placed (D500)")
+        return
+    if st.lease_owner and st.lease_age_s < contract.LEASE_STALE_S:
+        print(f"job: running, controlled by {st.lease_owner}")
+        return
     if not st.homed:
+        print("job: interrupted (not homed: home, then `palletizer hmi run --resume`)")
         return  # unreferenced positions say nothing about the path
     job = plan_job(load_cell(args.config), boxes=args.boxes)
     try:
@@ -246,6 +262,18 @@ def _link(args: argparse.Namespace) -> ModbusLink:
     return ModbusLink(host=args.host, port=args.port, unit=args.unit, timeout_s=args.timeout)
 
 
+def owner_id() -> int:
+    """This HMI's id in the controller lease: its process id (folded into 1-65535)."""
+    pid = os.getpid()
+    return pid if 1 <= pid <= 0xFFFF else pid % 0xFFFF + 1
+
+
+def _client(args: argparse.Namespace) -> PlcClient:
+    if args.operation in _READ_ONLY:
+        return PlcClient(_link(args))
+    return PlcClient(_link(args), owner_id=owner_id(), take_over=args.take_over)
+
+
 def emulator_units() -> str:
     """The unit ids a default `palletizer emulator` answers, from its Modbus server itself."""
     units = sorted(ModbusServer(CountingCore(), station=DEFAULT_STATION).accepted_units)
@@ -260,7 +288,10 @@ async def _stop_after_signal(args: argparse.Namespace, signum: int) -> str:
         return f"interrupted ({name})"
     try:
         async with PlcClient(_link(args)) as plc:
-            st = await plc.stop(timeout_s=STOP_TIMEOUT_S)
+            st = await plc.stop(timeout_s=STOP_TIMEOUT_S)  # cmd_stop needs no lease
+            # the interrupted operation's lease, released (the PLC ignores it if not ours)
+            lease = contract.INDEX["lease_request_id"]
+            await plc.write_registers(lease, [owner_id(), contract.LEASE_RELEASE])
     except HmiError as exc:
         return f"interrupted ({name}); stop command sent, but: {exc}"
     tail = ""
@@ -284,7 +315,7 @@ async def _operate(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         loop.add_signal_handler(sig, on_signal, sig)
     try:
-        async with PlcClient(_link(args)) as plc:
+        async with _client(args) as plc:
             await _OPERATIONS[args.operation](plc, args)
         return 0
     except asyncio.CancelledError:

@@ -102,9 +102,7 @@ STATUS = (
 # answers in its next scan and clears both. A lease not renewed for LEASE_TIMEOUT_S is free.
 LEASE = (
     Entry("lease_owner", "D50", _R, "id of the controller holding the lease, 0 = free"),
-    Entry(
-        "lease_age", "D51", _R, "time since the owner's last heartbeat (0 while free)", "0.1 s"
-    ),
+    Entry("lease_age", "D51", _R, "time since the owner's last heartbeat (0 while free)", "0.1 s"),
     Entry("lease_request_id", "D52", _W, "the requesting controller's id, 1-65535"),
     Entry(
         "lease_request_op",
@@ -122,10 +120,14 @@ LEASE = (
     ),
 )
 LEASE_TAKE, LEASE_TAKE_OVER, LEASE_RELEASE = 1, 2, 3
+LEASE_REFUSAL_BIT = 15  # D30: a command refused because another controller holds the lease
 # The program's expiry timer (palletizer.il, T12 K30) and what the HMI sends: a heartbeat
-# every LEASE_HEARTBEAT_S leaves six chances before the lease expires (R, our choice).
+# when lease_age (the PLC's own clock) or its own clock reach LEASE_HEARTBEAT_S leaves six
+# chances before the lease expires (R, our choice). A lease older than LEASE_STALE_S has lost
+# its heartbeat: a new controller waits for it to expire instead of giving up.
 LEASE_TIMEOUT_S = 3.0
 LEASE_HEARTBEAT_S = 0.5
+LEASE_STALE_S = 1.0
 # Commands a non-owner may always send: stopping must work whoever holds the lease.
 UNLEASED_COMMANDS = ("cmd_estop", "cmd_stop")
 
