@@ -130,7 +130,9 @@ def _own() -> list[str]:
         " scan: writing them changes nothing (st_homed forced ON is OFF again in the next"
         " scan). The program re-writes its homing constants (D0, D10, the D8342-D8369 speeds"
         " and times) when it takes `cmd_home`, re-reads the current values before the move"
-        " checks use them, and sets bit 14 when a current value changes while its output is"
+        " checks use them, starts a move on the targets and frequencies its checks saw (a"
+        " write between the two scans is undone), and sets bit 14 when a current value"
+        " changes while its output is"
         f" idle. Watchdogs: homing or a move without progress for {contract.WATCHDOG_S:g} s"
         " sets bit 12 or 13 and stops motion. After any sequence of writes, `cmd_reset` then"
         " `cmd_home` brings the cell back (tests/emulator/cell/test_guard_fuzz.py).",

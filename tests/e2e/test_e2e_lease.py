@@ -49,6 +49,8 @@ def test_a_second_run_and_a_second_home_are_refused_and_the_first_job_finishes()
                 lines = second.stderr.strip().splitlines()
                 assert len(lines) == 1 and "Traceback" not in second.stderr
                 assert f"owner {owner}" in lines[0] and "--take-over" in lines[0]
+            status = hmi(emu.port, "status", "--boxes", "1")
+            assert f"job: running, controlled by {owner}" in status.stdout
             probe.set_coil(CMD_HOME_M, True)  # a raw client's home, mid-job
             time.sleep(0.1)
             assert probe.words(ALARM_D, 1)[0] == BIT_LEASE

@@ -60,6 +60,16 @@ DMOV D8340 D110         ; the current values the move checks compare with, fresh
 DMOV D8360 D112         ; are the HMI's copies, a client may have written them
 DMOV D8350 D114
 DFROM K0 K26 D116 K1
+LD M17                  ; a move accepted last scan starts now: on the targets and
+DMOV D180 D100          ; frequencies its checks saw (kept in D180-D197 when it was accepted;
+DMOV D182 D102          ; a write in between is undone)
+DMOV D184 D104
+DMOV D186 D106
+DMOV D190 D200
+DMOV D192 D202
+DMOV D194 D204
+DMOV D196 D206
+LD M8000
 ZRST M62 M63            ; 1PG command bits the program never sends (BFM#25 b2, b3, b5, b7,
 RST M65                 ; b8, b10-b15): a client that wrote them would hold the 1PG
 ZRST M67 M68
@@ -648,6 +658,15 @@ LD M17                  ; an accepted move or homing clears the lease refusal, a
 LDP M21                 ; refusals
 ORB
 RST M45
+LD M17                  ; accepted this scan: keep what the checks saw (restored at the top)
+DMOV D100 D180
+DMOV D102 D182
+DMOV D104 D184
+DMOV D106 D186
+DMOV D200 D190
+DMOV D202 D192
+DMOV D204 D194
+DMOV D206 D196
 LD M8000
 DMOV D110 D170
 DMOV D112 D172

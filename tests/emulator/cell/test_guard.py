@@ -98,6 +98,23 @@ def test_a_written_current_value_loses_the_reference_and_the_next_move_is_refuse
     assert positions(cell)[0] > X_FRONT_LIMIT_PLS
 
 
+def test_a_target_written_between_acceptance_and_start_is_undone() -> None:
+    cell = homed_cell()
+    set_move(cell, (10_000, 0, 0, 0), (20_000, 0, 0, 0))
+    written: list[int] = []
+
+    def at_end() -> None:  # a Modbus write at END of the scan that accepts the move
+        if flag(cell, "st_moving") or written:
+            return
+        written.append(cell.memory.get_s32("D", 100))
+        _write_s32(cell, 100, contract.TARGET_LIMIT_PLS)  # past the rear limit
+
+    cell.end_services.append(at_end)
+    run(cell, lambda c: flag(c, "st_move_done"), 5 * SCANS_PER_S)
+    assert written == [10_000]
+    assert positions(cell) == (10_000, 0, 0, 0) and alarm_code(cell) == 0
+
+
 def test_moves_and_homing_do_not_trip_the_current_value_check() -> None:
     cell = homed_cell()
     plc_move(cell, (50_000, 30_000, -20_000, 5_000), (100_000, 60_000, 40_000, 10_000))
