@@ -51,11 +51,21 @@ TO K0 K15 K100 K1       ; 1PG acceleration/deceleration time (ms)
 
 ; ---------- guard (issue 13): the program's own state and its working registers ----------
 ; The program keeps its own state in M460-M499 and D150-D199 (docs/register-map.md: a client
-; that writes them causes a fault; cmd_reset then cmd_home recovers). The status bits M20-M27
-; the HMI reads are copies: restored here from M460-M467 (saved at the end of every scan), so
-; a client that writes them (forces st_homed, M20) changes nothing.
-LD M8000
-MOV K2M460 K2M20        ; M20-M27 as the last scan left them
+; that writes them causes a fault; cmd_reset then cmd_home recovers). The status bits M20-M23
+; and M27 the HMI reads are copies: restored here from M460-M463, M467 (saved at the end of
+; every scan), so a client that writes them (forces st_homed, M20) changes nothing.
+LD M460
+OUT M20                 ; st_homed, st_homing, st_moving, st_move_done, st_estop as the
+                        ; last scan left them (M24-M26 follow their inputs below)
+LD M461
+OUT M21
+LD M462
+OUT M22
+LD M463
+OUT M23
+LD M467
+OUT M27
+LD M11
 DMOV D8340 D110         ; the current values the move checks compare with, fresh: D110-D117
 DMOV D8360 D112         ; are the HMI's copies, a client may have written them
 DMOV D8350 D114
@@ -631,15 +641,15 @@ MOV K4M60 D60
 TO K0 K25 D60 K1        ; 1PG operation command
 
 ; ---------- guard (issue 13): watchdogs on homing and moves ----------
-; Progress: a current value (D110-D117, read at the top of this scan) differs from the last
-; scan's (D170-D177). Homing or a move without progress for 2 s sets bit 12 (M42) or bit 13
+; Progress: a current value (D8340, D8350, D8360 and the 1PG's D116, as the last scan read
+; it) differs from the last scan's (D170-D177). Homing or a move without progress for 2 s sets bit 12 (M42) or bit 13
 ; (M43), which stops motion. The bound: the slowest motion is a move at 10 Hz (a pulse every
 ; 0.1 s, the first 0.14 s after the start on the 100 ms ramp); homing creeps at 1 kHz; a phase
 ; change stands still for a deceleration (100 ms) and the 20 ms clear signal; the drives
 ; settle into INP within a few scans: 2 s is over ten times the longest standstill.
-LDD<> D110 D170
-ORD<> D112 D172
-ORD<> D114 D174
+LDD<> D8340 D170
+ORD<> D8350 D172
+ORD<> D8360 D174
 ORD<> D116 D176
 OUT M482                ; progress this scan
 LD M21
@@ -668,9 +678,9 @@ DMOV D202 D192
 DMOV D204 D194
 DMOV D206 D196
 LD M8000
-DMOV D110 D170
-DMOV D112 D172
-DMOV D114 D174
+DMOV D8340 D170
+DMOV D8350 D172
+DMOV D8360 D174
 DMOV D116 D176
 
 ; ---------- current values for the HMI ----------
@@ -687,8 +697,17 @@ DMOV K8M10 D20          ; status bits M10-M41 for the HMI's one-block poll
 MOV D500 D40            ; boxes placed, inside the poll block
 
 ; ---------- guard (issue 13): the program's own state, kept for the next scan ----------
+LD M20
+OUT M460                ; the status bits M20-M23, M27 (restored from here at the top)
+LD M21
+OUT M461
+LD M22
+OUT M462
+LD M23
+OUT M463
+LD M27
+OUT M467
 LD M8000
-MOV K2M20 K2M460        ; the status bits M20-M27 (restored from here at the top)
 DMOV D8340 D160         ; the current values of Y000, Y001, Y002 and whether each output was
 DMOV D8350 D162         ; in use: a value that changes while its output is idle was written
 DMOV D8360 D164         ; from outside
