@@ -23,10 +23,10 @@ CMD_MOVE_POINT = Entry(
     "compute the pulses of point point_index of box box_number and their linked frequencies "
     "from the current values, then move there (as cmd_move)",
 )
-ALARM_OPERATION_ERROR_BIT = 15  # M45 -> alarm_code bit 15 (a refusal: it stops nothing)
+ALARM_OPERATION_ERROR_BIT = 11  # M41, palletizer.il's "out of range" refusal: it stops nothing
 ALARM_OPERATION_ERROR = Entry(
     "alarm_operation_error",
-    "M45",
+    "M41",
     Direction.PLC_TO_HMI,
     "point refused: an operation error M8067 (e.g. unreachable) or a box outside the pattern",
 )

@@ -20,6 +20,19 @@
 ;
 
 ; @move
+; ---------- the lease covers this program's commands too (palletizer.il's lease block) ----------
+LD M481                 ; a command bit from a non-owner while a lease is held: refused (bit 15)
+AND M18
+RST M18
+SET M45
+LD M481
+AND M610
+RST M610
+SET M45
+LD M18
+OR M610
+MOV K0 D54              ; taken: the next command names its sender again
+
 ; ---------- box cycle: the PLC runs box D630's point-set path (hmi.path.SEGMENTS) ----------
 ; cmd_place_box M610 starts it: ten segments P->P1->P2 (grip) ->P1->P->Q2->Q1->Q (release)
 ; ->Q1->Q2->P, each a cmd_move_point of the block below. D632 segment (1-10), D633 result
@@ -142,16 +155,16 @@ ZRST M612 M619
 LD M18
 ANI M17
 ANI M22
-RST M45                 ; a new point clears the last one's refusal
+RST M41                 ; a new point clears the last one's refusal
 CALL P20                ; D630 box, D631 point -> D100-D106 targets, D200-D206 frequencies
 LD M8067
-SET M45                 ; operation error (e.g. a point outside DASIN's domain): alarm bit 15
+SET M41                 ; operation error (e.g. a point outside DASIN's domain): out of range (bit 11)
 RST M8067
 RST M8004
 LD M18
 ANI M17
 ANI M22
-ANI M45
+ANI M41
 SET M11                 ; then the linked move of the register contract, as if the HMI had
 LD M18                  ; written the targets and frequencies itself
 RST M18
@@ -176,7 +189,7 @@ DIV D707 D620 D708      ; D708 = column
 MUL D702 D622 D816      ; boxes on the pallet (rows x columns x layers)
 LD< D630 K1
 OR> D630 D816
-SET M45                 ; a box number outside the pattern: alarm bit 15, no move
+SET M41                 ; a box number outside the pattern: out of range (bit 11), no move
 LD M8000
 FLT D705 D710           ; row
 FLT D708 D712           ; column

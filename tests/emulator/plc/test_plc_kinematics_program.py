@@ -74,7 +74,7 @@ def test_all_27_boxes_pulse_targets_equal_the_hmi_plan() -> None:
             worst = max(worst, *(abs(g - w) for g, w in zip(got, want, strict=True)))
     # measured: single precision never moves a pulse for the default cell (162 points x 4)
     assert worst == 0
-    assert mem.m[8067] == 0 and mem.m[45] == 0  # no operation error on the way
+    assert mem.m[8067] == 0 and mem.m[41] == 0  # no operation error on the way
 
 
 def test_an_unreachable_point_is_an_operation_error_and_no_move() -> None:
@@ -87,7 +87,7 @@ def test_an_unreachable_point_is_an_operation_error_and_no_move() -> None:
     mem.d[kc.INDEX["box_number"]], mem.d[kc.INDEX["point_index"]] = 27, 5
     mem.m[kc.INDEX["cmd_move_point"]] = 1
     cell.step(2)
-    assert mem.m[45] == 1 and mem.d[30] & (1 << kc.ALARM_OPERATION_ERROR_BIT)
+    assert mem.m[41] == 1 and mem.d[30] & (1 << kc.ALARM_OPERATION_ERROR_BIT)
     assert mem.d[8067] == 6706 and mem.m[17] == 0 and mem.m[22] == 0
 
 
@@ -99,7 +99,7 @@ def test_a_box_number_outside_the_pattern_is_refused(box: int) -> None:
     mem.d[kc.INDEX["box_number"]], mem.d[kc.INDEX["point_index"]] = box, 5
     mem.m[kc.INDEX["cmd_move_point"]] = 1
     cell.step(2)
-    assert mem.m[45] == 1 and mem.m[17] == 0 and mem.m[22] == 0
+    assert mem.m[41] == 1 and mem.m[17] == 0 and mem.m[22] == 0
 
 
 class SegmentRecorder:
@@ -190,4 +190,4 @@ def test_the_extra_contract_is_separate_and_used_by_the_program() -> None:
         assert entry.device not in base, entry.name
         assert entry.device in words, entry.name
     shipped = resources.files("emulator.cell").joinpath("programs/palletizer.il").read_text()
-    assert not any(re.search(rf"\b{e.device}\b", shipped) for e in kc.ENTRIES if e.device != "M45")
+    assert not any(re.search(rf"\b{e.device}\b", shipped) for e in kc.ENTRIES if e.device != "M41")
