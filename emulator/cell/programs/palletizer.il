@@ -19,7 +19,7 @@
 ;          Y004-Y006 clear signals (CR) of x, z, y   Y015 gripper solenoid  Y016 alarm lamp
 ; Internal: M17 move accepted, M19 blocking alarm, M50 reset running, M52 an alarm that stops
 ;          motion, M53 stop this scan, M54-M56 move checks, M57 an output still pulses,
-;          M58 homing waits for RD,
+;          M58 homing waits for RD and free outputs,
 ;          M300-M305 homing phases, M306-M307 w zero return sent / taken, M310-M313 axes
 ;          homed, M320-M323 axes arrived, M324 w start sent, M30-M45 alarm bits (-> D30),
 ;          M60-M75 1PG command bits (-> BFM#25), M400-M415 1PG status (FROM at the top of
@@ -348,6 +348,9 @@ LD M10
 RST M10
 LD M58
 AND M28                 ; st_servo_ready: RD of all four drives
+ANI M8348               ; and Y000-Y002 free: a move's finished DDRVA holds its output until
+ANI M8358               ; its rung runs with the contact OFF, later in the scan than these
+ANI M8368               ; (docs/hardware.md#positioning-instructions, output occupancy)
 SET M300                ; x: run to the rear limit first (paper 3.1)
 SET M302                ; y: zero return
 SET M303                ; z: zero return
