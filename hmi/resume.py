@@ -75,11 +75,18 @@ class Where:
         seg = self.step.segment
         return seg.number == 1 and self._at("P")
 
-    def describe(self) -> str:
+    def describe(self, *, active: bool = False) -> str:
+        """Where the job stands. `active`: the PLC says a job is under way (job_active), so a
+        robot with nothing placed nor held is a job interrupted before its first box."""
         head = f"{self.boxes_placed} of {self.boxes_planned} boxes placed (PLC counter D500)"
         if self.finished:
             return f"job: {head}: complete"
         if self.boxes_placed == 0 and not self.holding and (self.step is None or self.at_start):
+            if active:
+                return (
+                    "job interrupted before its first box (D500 = 0, no box held; "
+                    "`palletizer hmi run --resume` starts it)"
+                )
             return "job: none under way (D500 = 0, no box held)"
         if self.step is None:
             held = "holding a box, " if self.holding else ""

@@ -254,7 +254,7 @@ async def _status(plc: PlcClient, args: argparse.Namespace) -> None:
     except HmiError as exc:
         print(f"job: {exc}")
     else:
-        print(where.describe())
+        print(where.describe(active=True))
 
 
 async def _reset(plc: PlcClient, args: argparse.Namespace) -> None:

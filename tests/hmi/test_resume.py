@@ -163,6 +163,8 @@ def test_a_finished_job_and_a_fresh_cell_say_so() -> None:
     assert "complete" in locate(job, boxes_placed=2, holding=False, positions_pls=p).describe()
     fresh = locate(job, boxes_placed=0, holding=False, positions_pls=(0, 0, 0, 0))
     assert fresh.step is None and "none under way" in fresh.describe()
+    # the PLC's job_active says a job had started: then it was interrupted before box 1
+    assert fresh.describe(active=True).startswith("job interrupted before its first box")
 
 
 def test_after_a_stop_the_current_values_match_the_encoders() -> None:
