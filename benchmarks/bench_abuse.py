@@ -23,7 +23,6 @@ import multiprocessing
 import os
 import random
 import re
-import select
 import shutil
 import signal
 import socket
@@ -34,6 +33,10 @@ import time
 from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from tests.helpers.e2e import read_line
 
 HONEST = bytes.fromhex("0000 0006 01 03 0014 000A")  # D20-D29, after the transaction id
 READ_125 = bytes.fromhex("0000 0006 01 03 0000 007D")
@@ -240,9 +243,7 @@ def main(argv: list[str] | None = None) -> int:
         stderr=subprocess.PIPE,
         text=True,
     )
-    assert proc.stdout is not None
-    ready, _, _ = select.select([proc.stdout], [], [], 30)
-    m = BANNER.search(proc.stdout.readline() if ready else "")
+    m = BANNER.search(read_line(proc.stdout, 30))
     if m is None:
         proc.kill()
         sys.exit(f"bench_abuse: the emulator did not start: {proc.communicate()[1]}")

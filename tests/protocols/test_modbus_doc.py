@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import re
-import select
 import socket
 import subprocess
 import sys
 from pathlib import Path
 
 from protocols.modbus_map import DOC_BEGIN, DOC_END, render_doc_section
+from tests.helpers.e2e import read_line
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "modbus.md"
 
@@ -39,10 +39,9 @@ def test_the_python_example_serves_the_cell() -> None:
         [sys.executable, "-c", code], cwd=root, stdout=subprocess.PIPE, text=True
     )
     try:
-        assert proc.stdout is not None
-        ready, _, _ = select.select([proc.stdout], [], [], 30)
-        assert ready, "the example did not start listening"
-        host, port = re.findall(r"'([\d.]+)', (\d+)", proc.stdout.readline())[0]
+        line = read_line(proc.stdout, 30)
+        assert line, "the example did not start listening"
+        host, port = re.findall(r"'([\d.]+)', (\d+)", line)[0]
         with socket.create_connection((host, int(port)), timeout=5) as sock:
             sock.sendall(bytes.fromhex("0001 0000 0002 01 11"))
             assert sock.recv(64) == bytes.fromhex("0001 0000 0005 01 11 02 F3 FF")  # RUN
