@@ -50,6 +50,17 @@ class Link(Protocol):
     def now_s(self) -> float: ...
 
 
+def _raise_if_cancelling() -> None:
+    """pymodbus waits for a reply with asyncio.wait_for, which in Python 3.11 can swallow a
+    cancel that races the reply (CPython gh-86296, fixed in 3.12): the caller then runs on as
+    if nothing had asked it to stop (a SIGTERM'd `hmi home` homed to the end, `palletizer web`
+    polled on after SIGTERM). Task.cancelling() still counts the request: honour it here, for
+    every Modbus request of the HMI."""
+    task = asyncio.current_task()
+    if task is not None and task.cancelling():
+        raise asyncio.CancelledError
+
+
 class ModbusLink:
     """Modbus TCP (the FX3U's device assignment, protocols.modbus_map). retries=0: a request
     that times out is never sent twice (a move must not repeat)."""
@@ -74,7 +85,10 @@ class ModbusLink:
 
     async def _call(self, what: str, request: Callable[[], Awaitable[Any]]) -> Any:
         try:
-            response = await request()
+            try:
+                response = await request()
+            finally:
+                _raise_if_cancelling()
         except (TimeoutError, ModbusIOException) as exc:
             if not self._client.connected:
                 raise ConnectionLostError(

@@ -83,12 +83,6 @@ class WebView:
             except HmiError as exc:
                 self.error = str(exc)
                 self.note("FC03 poll failed", ok=False)
-            task = asyncio.current_task()
-            if task is not None and task.cancelling():
-                # Python 3.11's asyncio.wait_for (pymodbus waits for a reply with it) can
-                # swallow a cancel that races the reply (CPython gh-86296): stop anyway, or
-                # `palletizer web` would poll on after SIGTERM and never exit
-                raise asyncio.CancelledError
             await asyncio.sleep(POLL_INTERVAL_S)
 
     # ---- state ----
