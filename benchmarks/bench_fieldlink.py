@@ -12,7 +12,8 @@ processes on loopback TCP: five (four drives, the mechanics: one round trip per 
 the drives, a second to the mechanics only where its answer is not known in advance) and one
 (`mechanics --drives x,y,z,w`: one round trip); each must end in the in-process cell's
 snapshot hash. Paced: the PLC half at 1x real time against the five services, homing, then
-standing; per scan, how late it started against its due wall time (p50/p99/max).
+standing; per scan, how late it started against its due wall time (p50/p99/max), after the
+same paced loop on the in-process cell (the baseline: what this machine's timers allow).
 The machine's other load counts in every figure: compare the ratios of one run.
 """
 
@@ -25,6 +26,7 @@ import statistics
 import sys
 import tempfile
 import time
+from array import array
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +37,7 @@ from emulator.cell import Cell
 from protocols.contract import INDEX
 from protocols.fieldlink import DEVICES
 from protocols.fieldlink_runtime import LinkedCell
+from protocols.pacing import precise_event_loop, run_paced_scans
 from tests.helpers.services import ONE_STATION, SEPARATE, field_services, play_job
 
 
@@ -74,14 +77,40 @@ def lockstep(boxes: int, unix: bool) -> None:
         )
 
 
+def _lateness(name: str, seconds: float, late_ns: array[int], extra: str = "") -> None:
+    late_ms = sorted(v / 1e6 for v in late_ns)
+    n = len(late_ms)
+    p99 = late_ms[min(n - 1, int(n * 0.99))]
+    print(
+        f"paced 1x, {seconds:g} s, {name:15s}: {n} scans, lateness p50 "
+        f"{statistics.median(late_ms):.3f} ms, p99 {p99:.3f} ms, max {late_ms[-1]:.3f} ms, "
+        f"{sum(v > 1.0 for v in late_ms)} over 1 ms (target p99 <= 1 ms){extra}"
+    )
+
+
 def paced(seconds: float, one_station: bool, unix: bool) -> None:
     desc = load_cell()
+    # the baseline: the in-process cell paced by the very same loop (what the machine's timers
+    # and scheduler allow with no link at all)
+    cell = Cell(desc)
+    cell.memory.m[INDEX["cmd_home"]] = 1  # homing moves every axis for ~17 s
+    base: array[int] = array("q")
+
+    async def step() -> None:
+        cell.step(1)
+
+    async def alone() -> None:
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(run_paced_scans(step, 1.0, cell.scan_period_ns, base), seconds)
+
+    precise_event_loop().run_until_complete(alone())
+    _lateness("in-process", seconds, base)
     linked = LinkedCell(desc, reply_timeout_s=1.0, **_where(unix))
     topology, name = (ONE_STATION, "1 field service") if one_station else (SEPARATE, "5 services")
     try:
         with field_services(linked.address, topology):
             linked.start(set(DEVICES))
-            linked.memory.m[INDEX["cmd_home"]] = 1  # homing moves every axis for ~17 s
+            linked.memory.m[INDEX["cmd_home"]] = 1
 
             async def soak() -> None:
                 with contextlib.suppress(TimeoutError):
@@ -91,15 +120,7 @@ def paced(seconds: float, one_station: bool, unix: bool) -> None:
             deaths = linked.linked.master.deaths
     finally:
         linked.close()
-    late_ms = sorted(v / 1e6 for v in linked.linked.lateness_ns)
-    n = len(late_ms)
-    p50 = statistics.median(late_ms)
-    p99 = late_ms[min(n - 1, int(n * 0.99))]
-    print(
-        f"paced 1x, {seconds:g} s, {name}: {n} scans, lateness p50 {p50:.3f} ms, "
-        f"p99 {p99:.3f} ms, max {late_ms[-1]:.3f} ms (target p99 <= 1 ms); "
-        f"dead devices {deaths}"
-    )
+    _lateness(name, seconds, linked.linked.lateness_ns, f"; dead devices {deaths}")
 
 
 def main() -> None:

@@ -28,11 +28,12 @@ from typing import Final
 from cellspec.errors import PalletizerError
 from emulator.signals import LineSignal
 
-VERSION: Final = 2
+VERSION: Final = 3
 """The field link's version, exchanged in Hello/Welcome; a mismatch is refused. Version 2:
 DriveInterval levels b2-b3 carry the lines' zero_stop (the interrupt-timed zero signal),
 DriveState b4 says a drive is at rest, MechState carries the shaft bands inside which the
-switches cannot change."""
+switches cannot change. Version 3: DriveState carries the drive's promise (quiet, cap, lo,
+hi: `MRJ4A.promise`), MechState the gripper's (quiet: `MechanicsStation.gripper_quiet`)."""
 MAX_FRAME_BYTES: Final = 1 << 24  # a snapshot is the largest frame (~100 kB)
 I64_MIN: Final = -(1 << 63)
 I64_MAX: Final = (1 << 63) - 1
@@ -90,13 +91,22 @@ class DriveInterval:
 class DriveState:
     """Drive → master at the interval's end: (OP, INP, ALM, RD), the shaft (enc), and `rest`
     (outputs b4): servo-locked at rest, so an interval with no pulse and the same levels and
-    terminals changes nothing (the master need not wait for that answer)."""
+    terminals changes nothing (the master need not wait for that answer). The promise
+    (`MRJ4A.promise`): for `quiet` further intervals like this one (length, levels,
+    terminals) with at most `cap` pulses on either line, the outputs stay these and the
+    shaft stays inside [lo, hi], m intervals on within m * step of position_enc (step < 0:
+    moving down) (quiet 0: no promise)."""
 
     axis: int
     seq: int
     outputs: tuple[bool, bool, bool, bool]
     position_enc: int
     rest: bool = False
+    quiet: int = 0
+    cap: int = 0
+    lo: int = 0
+    hi: int = 0
+    step: int = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,13 +130,16 @@ class MechState:
     boxes have been put down so far, and per axis the band [lo, hi) of shaft positions (enc)
     inside which no switch changes (emulator/mechanics/robot.py `switch_bands`): while every
     shaft stays in its band and the gripper command equals the sensor, the next MechState is
-    this one again, so the master need not wait for it (docs/services.md, "Each interval")."""
+    this one again, so the master need not wait for it (docs/services.md, "Each interval").
+    While the gripper is timing a command, `quiet`: for that many more intervals of this
+    length and that command (every shaft in its band), the MechState stays this one."""
 
     seq: int
     switches: tuple[tuple[bool, bool, bool], ...]
     gripper_closed: bool
     placed: int
     bands: tuple[tuple[int, int], ...] = ((I64_MIN, I64_MAX),) * 4
+    quiet: int = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,9 +175,9 @@ _HEAD = struct.Struct(">IB")  # length of what follows (type + body), type
 _HELLO = struct.Struct(">HB")  # version, device bits (b0-b3 drives x, y, z, w; b4 mechanics)
 _WELCOME = struct.Struct(">HQ4q")  # version, now_ns, four shafts
 _DRIVE_INTERVAL = struct.Struct(">BIQIBIIB")  # axis, seq, now, dt, terminals, pp, np, levels
-_DRIVE_STATE = struct.Struct(">BIBq")  # axis, seq, outputs, position_enc
+_DRIVE_STATE = struct.Struct(">BIBqHHqqi")  # axis, seq, outputs, position_enc, promise
 _MECH_INTERVAL = struct.Struct(">IQI4qB")  # seq, now, dt, shafts, flags (b0 grip, b1 local)
-_MECH_STATE = struct.Struct(">IHBI8q")  # seq, switches, gripper_closed, placed, bands
+_MECH_STATE = struct.Struct(">IHBI8qH")  # seq, switches, gripper_closed, placed, bands, quiet
 _FIXED = {
     T_HELLO: _HELLO.size,
     T_WELCOME: _WELCOME.size,
@@ -227,12 +240,18 @@ def drive_interval_bytes(
 
 
 def drive_state_bytes(
-    axis: int, seq: int, outputs: tuple[bool, bool, bool, bool], position_enc: int, rest: bool
+    axis: int,
+    seq: int,
+    outputs: tuple[bool, bool, bool, bool],
+    position_enc: int,
+    rest: bool,
+    promise: tuple[int, int, int, int, int] = (0, 0, 0, 0, 0),
 ) -> bytes:
-    """encode(DriveState(...)) without building the frame object (the per-interval path)."""
+    """encode(DriveState(...)) without building the frame object (the per-interval path);
+    promise: (quiet, cap, lo, hi, step)."""
     bits = _OUTPUT_BITS[outputs] | rest << 4
     return _DRIVE_STATE_FRAME.pack(
-        _DRIVE_STATE.size + 1, T_DRIVE_STATE, axis, seq, bits, position_enc
+        _DRIVE_STATE.size + 1, T_DRIVE_STATE, axis, seq, bits, position_enc, *promise
     )
 
 
@@ -243,7 +262,8 @@ def encode(frame: Frame) -> bytes:
         return drive_interval_bytes(f.axis, f.seq, f.now_ns, f.dt_ns, f.terminals, f.pp, f.np)
     if isinstance(frame, DriveState):
         f2 = frame
-        return drive_state_bytes(f2.axis, f2.seq, f2.outputs, f2.position_enc, f2.rest)
+        promise = (f2.quiet, f2.cap, f2.lo, f2.hi, f2.step)
+        return drive_state_bytes(f2.axis, f2.seq, f2.outputs, f2.position_enc, f2.rest, promise)
     if isinstance(frame, MechInterval):
         body = _MECH_INTERVAL.pack(
             frame.seq,
@@ -256,7 +276,9 @@ def encode(frame: Frame) -> bytes:
     elif isinstance(frame, MechState):
         switches = _SWITCH_BITS[frame.switches]
         bands = [v for band in frame.bands for v in band]
-        body = _MECH_STATE.pack(frame.seq, switches, frame.gripper_closed, frame.placed, *bands)
+        body = _MECH_STATE.pack(
+            frame.seq, switches, frame.gripper_closed, frame.placed, *bands, frame.quiet
+        )
         kind = T_MECH_STATE
     elif isinstance(frame, Hello):
         unknown = set(frame.devices) - set(DEVICES)
@@ -289,17 +311,20 @@ def decode_body(kind: int, body: bytes) -> Frame:
             LineSignal(np, bool(levels & 2), levels >> 2 & 3),
         )
     if kind == T_DRIVE_STATE:
-        axis, seq, outs, pos = _DRIVE_STATE.unpack(body)
+        axis, seq, outs, pos, quiet, cap, lo, hi, step = _DRIVE_STATE.unpack(body)
         if outs >> 5:
             raise FieldLinkError(f"drive state: output bits 0x{outs:02x} (b0-b4)")
-        return DriveState(axis, seq, _OUTPUTS[outs & 15], pos, bool(outs & 16))
+        if quiet and not lo <= pos <= hi:
+            raise FieldLinkError(f"drive state: shaft {pos} outside its promise [{lo}, {hi}]")
+        outputs = _OUTPUTS[outs & 15]
+        return DriveState(axis, seq, outputs, pos, bool(outs & 16), quiet, cap, lo, hi, step)
     if kind == T_MECH_INTERVAL:
         seq, now, dt, x, y, z, w, flags = _MECH_INTERVAL.unpack(body)
         return MechInterval(seq, now, dt, (x, y, z, w), bool(flags & 1), bool(flags & 2))
     if kind == T_MECH_STATE:
-        seq, sw, closed, placed, *b = _MECH_STATE.unpack(body)
+        seq, sw, closed, placed, *b, quiet = _MECH_STATE.unpack(body)
         bands = ((b[0], b[1]), (b[2], b[3]), (b[4], b[5]), (b[6], b[7]))
-        return MechState(seq, _SWITCHES[sw], bool(closed), placed, bands)
+        return MechState(seq, _SWITCHES[sw], bool(closed), placed, bands, quiet)
     if kind == T_HELLO:
         version, bits = _HELLO.unpack(body)
         if bits >> len(DEVICES) or not bits:

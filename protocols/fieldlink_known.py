@@ -11,6 +11,17 @@ change nothing in it:
 The rules hold from the device's last answer on as long as every interval since was such an
 interval (each leaves the device as it was), which is how the master uses them; a change made
 inside a field service between intervals (a fault injected there) shows in a later answer.
+
+A moving drive's answer is not the last one again (its shaft moves), but what the PLC reads
+of it can be known: its promise (DriveState quiet, cap, lo, hi; `MRJ4A.promise`) says that
+for `quiet` further intervals with its answer's length, levels and terminals and at most `cap`
+pulses per line, its outputs stay those and its shaft inside [lo, hi]. The
+master takes a promise only from the answer to the last interval it sent that drive (nothing
+sent after it), so the promise's conditions are checked on every interval it covers; the
+mechanics' answer is then known when every shaft's range lies inside its band. While the
+gripper times a command (its sensor follows after the close time), the mechanics promises too
+(MechState quiet): that many more intervals of that length and command leave its answer as it
+is.
 """
 
 from __future__ import annotations
@@ -19,42 +30,112 @@ from emulator.signals import LineSignal
 
 Bands = tuple[tuple[int, int], ...]
 _NONE: Bands = ((0, 0),) * 4  # no band: nothing is known
+UNKNOWN, REST, PROMISED = 0, 1, 2
+"""KnownAnswers.drive: not known; the last answer again (at rest); outputs known (promise)."""
 
 
 class KnownAnswers:
     """The master's bookkeeping for the rules above, per drive (x, y, z, w) and the mechanics."""
 
-    __slots__ = ("bands", "rest", "sent")
+    __slots__ = (
+        "bands", "cap", "from_seq", "hi", "lo", "mech_key", "mech_until", "promise_key", "rest",
+        "sent", "start", "step", "until",
+    )  # fmt: skip
 
     def __init__(self) -> None:
         self.rest = [False, False, False, False]  # each drive's last `rest`
         self.sent: list[object] = [None, None, None, None]  # what drive k was last sent
         self.bands: Bands = _NONE
+        self.until = [0, 0, 0, 0]  # each drive's promise covers intervals up to this seq
+        self.cap = [0, 0, 0, 0]
+        self.lo = [0, 0, 0, 0]  # and its shaft's range meanwhile
+        self.hi = [0, 0, 0, 0]
+        self.start = [0, 0, 0, 0]  # the shaft where the promise was made, its interval and
+        self.from_seq = [0, 0, 0, 0]  # the most it moves per interval (enc, signed)
+        self.step = [0, 0, 0, 0]
+        self.promise_key: list[object] = [None, None, None, None]
+        self.mech_until = 0  # the gripper's promise: up to this seq, for intervals like
+        self.mech_key: object = None  # (dt_ns, grip)
 
-    def drive(self, k: int, dt_ns: int, terminals: object, pp: LineSignal, np: LineSignal) -> bool:
-        """Whether drive k's answer to this interval is known (and note what it was sent)."""
+    def drive(
+        self, k: int, seq: int, dt_ns: int, terminals: object, pp: LineSignal, np: LineSignal
+    ) -> int:
+        """Whether drive k's answer to interval seq is known: UNKNOWN, REST (the last answer
+        again) or PROMISED (its outputs; its shaft in [lo, hi]); notes what it was sent."""
         key = (dt_ns, terminals, pp.level, np.level)
-        known = self.rest[k] and not pp.pulses and not np.pulses and key == self.sent[k]
+        before = self.sent[k]
         self.sent[k] = key
-        return known
+        if self.rest[k] and not pp.pulses and not np.pulses and key == before:
+            return REST
+        cap = self.cap[k]
+        if (
+            seq <= self.until[k]
+            and key == self.promise_key[k]
+            and pp.pulses <= cap
+            and np.pulses <= cap
+        ):  # (a zero stop too: no Z phase is met inside the promise, OP stays OFF)
+            return PROMISED
+        self.until[k] = 0  # broken: the next promise comes with this interval's answer
+        return UNKNOWN
+
+    def promise(
+        self, k: int, seq: int, position: int, quiet: int, cap: int, lo: int, hi: int, step: int
+    ) -> None:
+        """Drive k's promise, from its answer to interval seq (the last interval it was sent),
+        made with its shaft at `position`."""
+        self.until[k] = seq + quiet
+        self.cap[k] = cap
+        self.lo[k] = lo
+        self.hi[k] = hi
+        self.start[k] = position
+        self.from_seq[k] = seq
+        self.step[k] = step
+        self.promise_key[k] = self.sent[k]
+
+    def shaft_range(self, k: int, seq: int) -> tuple[int, int]:
+        """Where drive k's shaft can be after interval seq, under its promise."""
+        reach = self.start[k] + (seq - self.from_seq[k]) * self.step[k]
+        if self.step[k] >= 0:
+            return self.lo[k], min(self.hi[k], reach + 1)
+        return max(self.lo[k], reach - 1), self.hi[k]
 
     def mechanics(
-        self, shafts: tuple[int, int, int, int], grip: bool, gripper_closed: bool
-    ) -> bool:
-        """Whether the mechanics' answer to an interval leaving the shafts there is known."""
+        self,
+        seq: int,
+        dt_ns: int,
+        lo: tuple[int, int, int, int],
+        hi: tuple[int, int, int, int],
+        grip: bool,
+        gripper_closed: bool,
+    ) -> int:
+        """Whether the mechanics' answer to interval seq, every shaft k somewhere in
+        [lo[k], hi[k]] (lo is hi where the shaft is known), is the last one again: REST (and
+        the interval does nothing but set the shafts: the gripper idle), PROMISED (the
+        gripper times its command, within its promise) or UNKNOWN."""
         b = self.bands
-        return (
-            grip == gripper_closed
-            and b[0][0] <= shafts[0] < b[0][1]
-            and b[1][0] <= shafts[1] < b[1][1]
-            and b[2][0] <= shafts[2] < b[2][1]
-            and b[3][0] <= shafts[3] < b[3][1]
-        )
+        if not (
+            b[0][0] <= lo[0] and hi[0] < b[0][1] and b[1][0] <= lo[1] and hi[1] < b[1][1]
+            and b[2][0] <= lo[2] and hi[2] < b[2][1] and b[3][0] <= lo[3] and hi[3] < b[3][1]
+        ):  # fmt: skip
+            return UNKNOWN
+        if grip == gripper_closed:
+            return REST
+        if seq <= self.mech_until and (dt_ns, grip) == self.mech_key:
+            return PROMISED
+        return UNKNOWN
+
+    def mech_promise(self, seq: int, dt_ns: int, grip: bool, quiet: int) -> None:
+        """The mechanics' gripper promise, from its answer to interval seq (dt_ns, grip), the
+        last interval it was sent."""
+        self.mech_until = seq + quiet
+        self.mech_key = (dt_ns, grip)
 
     def forget(self, k: int | None) -> None:
         """Drive k (None: the mechanics) is gone: nothing known of it until it answers."""
         if k is None:
             self.bands = _NONE
+            self.mech_until = 0
         else:
             self.rest[k] = False
             self.sent[k] = None
+            self.until[k] = 0

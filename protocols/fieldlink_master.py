@@ -45,7 +45,7 @@ from protocols.fieldlink import (
     drive_interval_bytes,
     encode,
 )
-from protocols.fieldlink_known import KnownAnswers
+from protocols.fieldlink_known import PROMISED, REST, UNKNOWN, KnownAnswers
 
 log = logging.getLogger(__name__)
 HELLO_TIMEOUT_S = 5.0
@@ -157,6 +157,21 @@ class FieldMaster:
         self._last_switches: object = None
         self._joined = asyncio.Event()
         self.known = KnownAnswers()
+        # per drive: the last interval it was sent; whether image.shafts_enc is its shaft
+        # after the last interval (False while answers to promised intervals are owed); the
+        # intervals after _promise_seq up to _promised_to were sent on the promise that the
+        # outputs stay _promised_outputs (an answer that breaks it is counted)
+        self._last_sent = [0, 0, 0, 0]
+        self._exact = [True, True, True, True]
+        self._promise_seq = [0, 0, 0, 0]
+        self._promised_to = [0, 0, 0, 0]
+        self._promised_outputs: list[DriveOutputs] = [DEAD_DRIVE] * 4
+        self.broken_promises = 0
+        # a remote mechanics not given the shafts of the last interval (while some were known
+        # only by their range: docs/services.md, "Answers known in advance"), and the grip
+        self._mech_stale = False
+        self._grip = False
+        self._mech_sent: tuple[int, int, bool] = (0, 0, False)  # last (seq, dt_ns, grip) sent
 
     # ---- lifetime ----
     async def __aenter__(self) -> FieldMaster:
@@ -240,12 +255,7 @@ class FieldMaster:
         elif not st.join_due:
             raise FieldLinkError(f"{st.name}: a second join report")
         if isinstance(f, DriveState):
-            axis = AXES[f.axis] if f.axis < 4 else "?"
-            if axis not in st.devices:
-                raise FieldLinkError(f"{st.name}: state of drive {axis}, not its own")
-            image.outputs[axis] = f.outputs
-            image.shafts_enc[axis] = f.position_enc
-            self.known.rest[f.axis] = f.rest
+            self._take_drive(st, f)
         else:
             self._take_mechanics(st, f)
         if f.seq:
@@ -260,6 +270,29 @@ class FieldMaster:
                     image.alive[d] = True
                 self._joined.set()
 
+    def _take_drive(self, st: _Station, f: DriveState) -> None:
+        axis = AXES[f.axis] if f.axis < 4 else "?"
+        if axis not in st.devices:
+            raise FieldLinkError(f"{st.name}: state of drive {axis}, not its own")
+        k, image, known = f.axis, self.image, self.known
+        if self._promise_seq[k] < f.seq <= self._promised_to[k]:
+            lo, hi = known.shaft_range(k, f.seq)
+            if f.outputs != self._promised_outputs[k] or not lo <= f.position_enc <= hi:
+                # a fault injected in the field service, or a wrong bound: wait from now on
+                self.broken_promises += 1
+                known.until[k] = 0
+                log.info("field link: drive %s left its promise at interval %d", axis, f.seq)
+        image.outputs[axis] = f.outputs
+        image.shafts_enc[axis] = f.position_enc
+        if f.seq == self._last_sent[k] or not f.seq:  # nothing sent after it: rules from here
+            known.rest[k] = f.rest
+            known.promise(k, f.seq, f.position_enc, f.quiet, f.cap, f.lo, f.hi, f.step)
+            self._exact[k] = True
+            self._promise_seq[k] = self._promised_to[k] = f.seq
+            self._promised_outputs[k] = f.outputs
+        elif not f.rest:
+            known.rest[k] = False  # (never wrong to wait)
+
     def _take_mechanics(self, st: _Station, f: MechState) -> None:
         if MECHANICS not in st.devices:
             raise FieldLinkError(f"{st.name}: mechanics state, not its device")
@@ -271,6 +304,9 @@ class FieldMaster:
         image.gripper_closed = f.gripper_closed
         image.placed = f.placed
         self.known.bands = f.bands
+        seq, dt_ns, grip = self._mech_sent
+        if f.seq == seq or not f.seq:  # nothing sent after it: its promise from here
+            self.known.mech_promise(f.seq, dt_ns, grip, f.quiet)
 
     def _drop(self, st: _Station, why: str) -> None:
         """The station is gone: its devices are dead until a new connection."""
@@ -282,7 +318,11 @@ class FieldMaster:
         st.buffer.clear()
         st.pending.clear()
         for d in st.devices:
-            self.known.forget(AXES.index(d) if d in AXES else None)
+            k = AXES.index(d) if d in AXES else None
+            self.known.forget(k)
+            if k is not None:  # a dead drive's shaft stays where it was last reported
+                self._exact[k] = True
+                self._promised_to[k] = self._promise_seq[k]
         self.deaths += 1
         level = logging.INFO if why == STOPPING else logging.WARNING
         log.log(level, "field link: %s lost (%s): dead from t=%d ns", st.name, why, self.now_ns)
@@ -314,6 +354,7 @@ class FieldMaster:
         self.seq = seq = self.seq + 1
         self.now_ns = now_ns
         alive, owner, known, image = self.image.alive, self._owner, self.known, self.image
+        exact, last_sent = self._exact, self._last_sent
         wait: set[_Station] = set()
         used: set[_Station] = set()
         for k, axis in enumerate(AXES):
@@ -322,8 +363,13 @@ class FieldMaster:
                 st = owner[axis]
                 st.buffer.append(drive_interval_bytes(k, seq, now_ns, dt_ns, terminals[k], pp, np))
                 st.pending.append((seq, k))
+                last_sent[k] = seq
                 used.add(st)
-                if not known.drive(k, dt_ns, terminals[k], pp, np):
+                how = known.drive(k, seq, dt_ns, terminals[k], pp, np)
+                if how == PROMISED:
+                    exact[k] = False
+                    self._promised_to[k] = seq
+                elif how == UNKNOWN:
                     wait.add(st)
         mech = owner.get(MECHANICS) if alive[MECHANICS] else None
         local = mech is not None and all(owner.get(a) is mech and alive[a] for a in AXES)
@@ -331,20 +377,62 @@ class FieldMaster:
         if mech is not None and local:  # the station takes the shafts its drives reach
             mech.buffer.append(encode(MechInterval(seq, now_ns, dt_ns, (0, 0, 0, 0), grip, True)))
             mech.pending.append((seq, 4))
-            shafts = (s["x"], s["y"], s["z"], s["w"])  # (known where the drives' answers are)
-            if wait or not known.mechanics(shafts, grip, image.gripper_closed):
+            self._mech_sent = (seq, dt_ns, grip)
+            if wait or self._mechanics_known(seq, dt_ns, grip) == UNKNOWN:
                 wait.add(mech)
         await self._exchange(wait, used)
+        self._grip = grip
         if mech is not None and not local and mech.alive:
+            how = self._mechanics_known(seq, dt_ns, grip)
+            if not all(exact):
+                if how == REST:  # it would only set the shafts: not sent
+                    self._mech_stale = True
+                    self.now_ns = now_ns + dt_ns
+                    return
+                if how == UNKNOWN:  # its answer needs the shafts: wait for them
+                    behind = {owner.get(a) for k, a in enumerate(AXES) if not exact[k]}
+                    await self._exchange({st for st in behind if st is not None}, set())
+                    how = self._mechanics_known(seq, dt_ns, grip)  # on the shafts themselves
+                # PROMISED, the gripper timing its command: sent with the shafts known so far
+                # (each inside its band; the next frame or drain() sets them)
+            self._mech_stale = not all(exact)
             shafts = (s["x"], s["y"], s["z"], s["w"])
             mech.buffer.append(encode(MechInterval(seq, now_ns, dt_ns, shafts, grip)))
             mech.pending.append((seq, 4))
-            if known.mechanics(shafts, grip, image.gripper_closed):
+            self._mech_sent = (seq, dt_ns, grip)
+            if how != UNKNOWN:
                 await self._exchange(set(), {mech})
             else:
                 self.mechanics_waits += 1
                 await self._exchange({mech}, set())
         self.now_ns = now_ns + dt_ns
+
+    def _mechanics_known(self, seq: int, dt_ns: int, grip: bool) -> int:
+        """KnownAnswers.mechanics for this interval, each shaft where its drive's answer put
+        it or, under the drive's promise, anywhere in the promise's range."""
+        known, s, exact = self.known, self.image.shafts_enc, self._exact
+        pos = (s["x"], s["y"], s["z"], s["w"])
+        if all(exact):
+            return known.mechanics(seq, dt_ns, pos, pos, grip, self.image.gripper_closed)
+        span = [(pos[k], pos[k]) if exact[k] else known.shaft_range(k, seq) for k in range(4)]
+        lo = (span[0][0], span[1][0], span[2][0], span[3][0])
+        hi = (span[0][1], span[1][1], span[2][1], span[3][1])
+        return known.mechanics(seq, dt_ns, lo, hi, grip, self.image.gripper_closed)
+
+    async def drain(self) -> None:
+        """Wait for every answer owed, then give a remote mechanics the shafts of the last
+        interval if it does not have them (a zero-length MechInterval: nothing but the
+        shafts): the field as the last interval left it, before a snapshot or a shaft read."""
+        await self._exchange({s for s in self._owner.values() if s.alive}, set())
+        mech = self._owner.get(MECHANICS)
+        if self._mech_stale and mech is not None and mech.alive:
+            self._mech_stale = False
+            s = self.image.shafts_enc
+            shafts = (s["x"], s["y"], s["z"], s["w"])
+            mech.buffer.append(encode(MechInterval(self.seq, self.now_ns, 0, shafts, self._grip)))
+            mech.pending.append((self.seq, 4))
+            self._mech_sent = (self.seq, 0, self._grip)
+            await self._exchange({mech}, set())
 
     async def _exchange(self, wait: set[_Station], also: set[_Station]) -> None:
         """Send the frames buffered for the stations in `wait` and wait for the answer to
@@ -397,6 +485,7 @@ class FieldMaster:
 
     async def snapshots(self) -> dict[str, Any]:
         """Every live station's devices' snapshots (JSON objects merged), between intervals."""
+        await self.drain()
         loop = asyncio.get_running_loop()
         futures = []
         for st in {s for s in self._owner.values() if s.alive}:

@@ -15,7 +15,6 @@ import asyncio
 import time
 from array import array
 from collections.abc import Callable
-from fractions import Fraction
 from typing import Any
 
 from cellspec.description import CellDescription
@@ -27,7 +26,7 @@ from emulator.mechanics.robot import Robot
 from emulator.plc.devices import DeviceMemory
 from protocols.fieldlink import AXES, FieldLinkError
 from protocols.fieldlink_master import FieldMaster
-from protocols.pacing import MAX_CATCH_UP_SCANS, precise_event_loop, scans_due, wall_ns_of_scan
+from protocols.pacing import precise_event_loop, run_paced_scans
 
 LOCKSTEP_YIELD_SCANS = 64  # lockstep: the loop gets a turn at least every this many scans
 
@@ -109,20 +108,9 @@ class LinkedPlc:
                 # a step awaits only the live stations' answers: with none left it never gives
                 # the loop a turn, and Modbus, the health probe and SIGTERM would wait for ever
                 await asyncio.sleep(0)
-        ratio = Fraction(speed).limit_denominator(1_000_000)
-        period = self.scan_period_ns
-        t0 = clock_ns()
-        done = 0
-        late = self.lateness_ns
-        while True:
-            now = clock_ns()
-            due = scans_due(now - t0, ratio, period) - done
-            for _ in range(min(due, MAX_CATCH_UP_SCANS)):
-                late.append(clock_ns() - t0 - wall_ns_of_scan(done + 1, ratio, period))
-                await self.step(1)
-                done += 1
-            next_ns = t0 + wall_ns_of_scan(done + 1, ratio, period)
-            await asyncio.sleep(max(0, next_ns - clock_ns()) / 1e9)
+        await run_paced_scans(
+            lambda: self.step(1), speed, self.scan_period_ns, self.lateness_ns, clock_ns=clock_ns
+        )
 
     async def snapshot(self) -> dict[str, Any]:
         """The multi-process cell's snapshot, in the in-process Cell's form (cell_snapshot):
@@ -187,7 +175,9 @@ class LinkedCell:
     def encoder_in_command_pulses(self, axis: str) -> float:
         """As Cell's, from the shaft the drive last reported and its gear in the cell file."""
         cmx, cdv = emulator_config(self.desc).drives[axis].gear()
-        return self.linked.master.image.shafts_enc[axis] * cdv / cmx
+        master = self.linked.master
+        self.loop.run_until_complete(master.drain())  # (answers to promised intervals owed)
+        return master.image.shafts_enc[axis] * cdv / cmx
 
     def close(self) -> None:
         self.loop.run_until_complete(self.linked.master.__aexit__(None, None, None))

@@ -155,7 +155,7 @@ class FieldStation:
 
     def _drive_state(self, k: int, seq: int) -> bytes:
         d = self.drives[k].drive
-        return drive_state_bytes(k, seq, d.outputs(), d.position_enc, d.at_rest())
+        return drive_state_bytes(k, seq, d.outputs(), d.position_enc, d.at_rest(), d.promise())
 
     def _mech_state(self, seq: int) -> bytes:
         m = self.mechanics
@@ -163,7 +163,10 @@ class FieldStation:
         robot = m.robot
         switches = tuple((s.dog, s.limit_min, s.limit_max) for s in robot.switch_states)
         bands = tuple((_i64(lo), _i64(hi)) for lo, hi in robot.switch_bands())
-        return encode(MechState(seq, switches, robot.gripper_closed, len(m.placements), bands))
+        quiet = m.gripper_quiet()
+        return encode(
+            MechState(seq, switches, robot.gripper_closed, len(m.placements), bands, quiet)
+        )
 
     def snapshot(self) -> dict[str, Any]:
         """This station's devices in the Cell snapshot's form (parts of it)."""

@@ -14,7 +14,8 @@ import asyncio
 import math
 import selectors
 import time
-from collections.abc import Callable
+from array import array
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Protocol
@@ -162,6 +163,32 @@ def scans_due(elapsed_ns: int, speed: Fraction, period_ns: int) -> int:
 def wall_ns_of_scan(scan: int, speed: Fraction, period_ns: int) -> int:
     """Wall time after start (ns, rounded up) at which scan number `scan` is due."""
     return -((-scan * period_ns * speed.denominator) // speed.numerator)
+
+
+async def run_paced_scans(
+    step: Callable[[], Awaitable[object]],
+    speed: float,
+    period_ns: int,
+    lateness_ns: array[int],
+    *,
+    clock_ns: Callable[[], int] = time.monotonic_ns,
+) -> None:
+    """Await `step()` (one scan) whenever a scan is due at speed × wall time, until cancelled,
+    recording how late each started (wall ns) in `lateness_ns`: the field link's PLC service
+    paces this way (one scan, one exchange), and benchmarks/bench_fieldlink.py paces the
+    in-process cell the same way for its baseline."""
+    ratio = Fraction(speed).limit_denominator(1_000_000)
+    t0 = clock_ns()
+    done = 0
+    while True:
+        now = clock_ns()
+        due = scans_due(now - t0, ratio, period_ns) - done
+        for _ in range(min(due, MAX_CATCH_UP_SCANS)):
+            lateness_ns.append(clock_ns() - t0 - wall_ns_of_scan(done + 1, ratio, period_ns))
+            await step()
+            done += 1
+        next_ns = t0 + wall_ns_of_scan(done + 1, ratio, period_ns)
+        await asyncio.sleep(max(0, next_ns - clock_ns()) / 1e9)
 
 
 def precise_event_loop() -> asyncio.AbstractEventLoop:

@@ -81,6 +81,7 @@ class MechanicsStation:
         self._gear = gear  # axis -> (CMX, CDV), for a placement's command pulses
         self._grip_cmd = False
         self._grip_elapsed_ns = 0
+        self._last_dt_ns = 0
         self._next_box = 1
         self.placements: list[Placement] = []
 
@@ -90,8 +91,19 @@ class MechanicsStation:
         """The shafts where the interval starting at now_ns left them; the solenoid's command."""
         robot = self.robot
         robot.set_motor_positions(*shafts_enc)
+        self._last_dt_ns = dt_ns
         if grip != self._grip_cmd or grip != robot.gripper_closed:
             self._gripper(grip, now_ns, dt_ns)
+
+    def gripper_quiet(self) -> int:
+        """While the gripper times a command: how many more intervals like the last (its
+        length, the same command) leave the sensor as it is (the close time not yet reached:
+        `_gripper`); 0 otherwise. For the field link (docs/services.md)."""
+        dt = self._last_dt_ns
+        if self._grip_cmd == self.robot.gripper_closed or dt <= 0:
+            return 0
+        left = self.gripper_close_ns - self._grip_elapsed_ns
+        return max(0, min(0xFFFF, -(-left // dt) - 1))
 
     def _gripper(self, command: bool, now_ns: int, dt_ns: int) -> None:  # only while changing
         """The solenoid gripper: the sensor follows the command after the close time (R).

@@ -1,5 +1,6 @@
 """MR-J4-A shaft motion: the closed-form integrals advance() uses (docs/drive.md "Gear and
-position loop"). Pure functions of numbers, except coast(), which updates the core it is given.
+position loop"), and the bounds on them that quiet_intervals() draws. Pure functions of
+numbers, except coast(), which updates the core it is given.
 """
 
 from __future__ import annotations
@@ -92,3 +93,77 @@ def coast(s: DriveCore, t: float, p0: float, decel_enc_s2: float) -> float:
         s.speed_enc_s = w - dw
     s.position_f = p1
     return p1
+
+
+QUIET_MAX = 64
+"""The most intervals a promise (quiet_intervals) covers: the field link's master then asks
+again (docs/services.md, "Answers known in advance"), so a remote mechanics lags its drives by
+at most this many intervals."""
+_MARGIN_ENC = 2.0  # rounding: the integer command, position_enc's rounding, the rest snap
+_SNAP_MARGIN_ENC = 2e-3  # a still command: twice the rest snap (mrj4a _REST_SNAP_ENC)
+
+
+def quiet_intervals(
+    u0: float,
+    p0: float,
+    dc: int,
+    t: float,
+    kp: float,
+    wmax: float,
+    vc: float,
+    inp_on: bool,
+    inp_limit_enc: float,
+    alarm_enc: float,
+) -> tuple[int, float, float]:
+    """How many further intervals of t seconds a servo-on drive's OP (now OFF), INP and ALM
+    cannot change, how far its shaft can travel in them, and at most how far per interval,
+    while its command moves in the direction dc (+1/-1, shaft sense) at any rate from 0 to
+    vc enc/s (vc 0: the command stands). u0: the droop in that direction, (command - shaft) *
+    dc, enc; p0: the shaft (float, enc). (0, 0.0, 0.0): none.
+
+    The bounds, from follow()'s first-order loop u' = v*dc - kp*u (unsaturated) with
+    v*dc in [0, vc]: u(t) >= u0*E (E = exp(-kp*t)), so u stays > 0 and the shaft moves only
+    in dc; u(t) <= U(t) = vc/kp + (u0 - vc/kp)*E, the droop under the fastest command, so it
+    stays below max(u0, U) (below the saturation and AL.52 levels, or nothing is promised)
+    and the shaft travels at most vc*t + (u0 - vc/kp)*(1 - E). INP OFF holds while the lowest
+    droop stays above the in-position range, INP ON while the highest stays inside it, OP OFF
+    while the farthest travel does not reach the next Z-phase window ahead (z_window_hit's
+    windows). With a still command the motion is exact: only the rest snap is allowed for."""
+    if u0 < 0.0 or t <= 0.0:
+        return 0, 0.0, 0.0
+    n = ENCODER_PULSES_PER_REV
+    k = math.floor(p0 / n)
+    ahead = (k + 1) * n - p0 if dc > 0 else p0 - (k * n + Z_PHASE_WIDTH_ENC)
+    u_ss = vc / kp
+    op_margin = _MARGIN_ENC if vc else _SNAP_MARGIN_ENC
+    inp_lo = inp_limit_enc + 0.5 + _MARGIN_ENC  # INP OFF: the droop stays above this
+    inp_hi = inp_limit_enc - 0.5 - _MARGIN_ENC  # INP ON: and below this
+    if (u0 > inp_hi) if inp_on else (u0 <= inp_lo):
+        return 0, 0.0, 0.0
+
+    def travel(m: int) -> float | None:
+        """The farthest travel in m intervals if the outputs hold that long, else None."""
+        e = math.exp(-kp * m * t)
+        u_top = max(u0, u_ss + (u0 - u_ss) * e) + _MARGIN_ENC
+        if kp * u_top >= wmax or u_top >= alarm_enc:
+            return None
+        if (u_top - _MARGIN_ENC > inp_hi) if inp_on else (u0 * e <= inp_lo):
+            return None
+        far = vc * m * t + (u0 - u_ss) * (1.0 - e)
+        return far if far + op_margin < ahead else None
+
+    lo, hi = 0, QUIET_MAX  # the largest m with travel(m) not None (it only gets harder)
+    if travel(hi) is None:
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if travel(mid) is None:
+                hi = mid
+            else:
+                lo = mid
+        hi = lo
+    far = travel(hi) if hi else None
+    if far is None:
+        return 0, 0.0, 0.0
+    # the travel's growth, t*(vc + (kp*u0 - vc)*E), never exceeds t*max(vc, kp*u0): the
+    # travel in the first m intervals is at most m times that
+    return hi, far + _MARGIN_ENC, t * max(vc, kp * u0)

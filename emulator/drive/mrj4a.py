@@ -22,8 +22,15 @@ from math import floor
 from typing import Any
 
 from cellspec.errors import DeviceError, ParameterError, StateError
-from emulator.drive.lines import FILTER_LIMIT_PPS, decode_lines, line_decoder, pa13_filter_pps
-from emulator.drive.motion import coast, follow, z_entry, z_window_hit
+from emulator.drive.lines import (
+    FILTER_LIMIT_PPS,
+    PA13_FORM_SIGN,
+    decode_lines,
+    line_decoder,
+    pa13_filter_pps,
+    pa13_form,
+)
+from emulator.drive.motion import coast, follow, quiet_intervals, z_entry, z_window_hit
 from emulator.drive.params import (
     AL_COMMAND_FREQUENCY,
     AL_ERROR_EXCESSIVE,
@@ -115,6 +122,7 @@ class MRJ4A(DriveStateMachine):
         self._decel = self._wmax / (p.pc51 / 1000.0) if p.pc51 else math.inf
         self._limit_pps = min(pa13_filter_pps(p.pa13), p.max_input_pps)
         self._decode = line_decoder(p.pa13)
+        self._sign_form = pa13_form(p.pa13) == PA13_FORM_SIGN
         self._alarm_enc = p.pc43 * ENCODER_PULSES_PER_REV
         self._inp_limit = p.pa10 * self._cmx  # INP: |droop| × CDV ≤ PA10 × CMX
         self._dt_ns: int | None = None  # no interval cached: the next advance() computes it
@@ -312,6 +320,54 @@ class MRJ4A(DriveStateMachine):
         """Servo-locked at rest with nothing written since: an advance() with no pulse and
         the same line levels changes nothing (its first test returns at once)."""
         return self._out is not None and self._out is self._rest
+
+    def promise(self) -> tuple[int, int, int, int, int]:
+        """(quiet, cap, lo, hi, step): after an advance(), for how many further intervals of
+        the same length, rest levels and terminals, each with at most `cap` pulses on either
+        line, the outputs (OP, INP, ALM, RD) stay as they are now, and the shaft (position_enc)
+        stays inside [lo, hi], within `step` enc per interval of where it stands now (negative:
+        moving down); a zero stop then changes nothing (no Z phase is met). What the field
+        link's master need not wait for (docs/services.md, "Answers known in advance"); the
+        bounds are motion.quiet_intervals'. Made only for a moving drive that follows freely:
+        servo on, no alarm, OP OFF, pulse train + sign (the direction is the sign line's
+        level), every terminal as in normal running. (0, 0, p, p, 0) where nothing is
+        promised."""
+        s, i = self._s, self._in
+        pos = floor(s.position_f + 0.5)
+        if (
+            s.state is not _SERVO_ON
+            or s.alarm is not None
+            or s.blocked
+            or s.op
+            or s.over_frequency
+            or not self._sign_form
+            or not (i.son and i.lsp and i.lsn and i.em2)
+            or i.res
+            or i.cr
+            or self._dt_ns is None
+        ):
+            return 0, 0, pos, pos, 0
+        fwd, _, _ = self._decode(
+            s.pp_level, s.np_level, LineSignal(1, s.pp_level), LineSignal(0, s.np_level)
+        )
+        dc = 1 if (fwd > 0) == (self._gear_step > 0) else -1
+        n = abs(s.last_net_pls)  # the cap: room for a ramp (+1 pulse per interval and more)
+        cap = min(n + n // 2 + 1, self._limit_dt // 1_000_000_000) if n else 0
+        p0 = s.position_f
+        u0 = (s.cmd_base_enc + s.cmd_num // self._cdv - p0) * dc
+        if u0 < 0.0:  # settling from the other side (the sign line has turned): a still command
+            dc, u0, cap = -dc, -u0, 0
+        t = self._t
+        vc = (cap * self._cmx / self._cdv + 1.0) / t if cap else 0.0
+        quiet, travel, rate = quiet_intervals(
+            u0, p0, dc, t, self._kp, self._wmax, vc, self.outputs()[1],
+            self._inp_limit / self._cdv, self._alarm_enc,
+        )  # fmt: skip
+        if not quiet:
+            return 0, 0, pos, pos, 0
+        lo, hi = (p0, p0 + travel) if dc > 0 else (p0 - travel, p0)
+        step = math.ceil(rate) + 1
+        return quiet, cap, floor(lo) - 1, math.ceil(hi) + 1, step if dc > 0 else -step
 
     # ---- outputs -----------------------------------------------------------------------
     def outputs(self) -> tuple[bool, bool, bool, bool]:

@@ -14,6 +14,7 @@ import time
 
 from tests.helpers.e2e import ModbusProbe, hmi, palletizer, running_emulator
 
+ST_HOMING_M = 21
 ST_MOVING_M = 22
 CMD_HOME_M = 10
 ALARM_D = 30
@@ -52,8 +53,13 @@ def test_a_second_run_and_a_second_home_are_refused_and_the_first_job_finishes()
             status = hmi(emu.port, "status", "--boxes", "1")
             assert f"job: running, controlled by {owner}" in status.stdout
             probe.set_coil(CMD_HOME_M, True)  # a raw client's home, mid-job
-            time.sleep(0.1)
-            assert probe.words(ALARM_D, 1)[0] == BIT_LEASE
+            # bit 15 stands from the next scan until the owner's next move is accepted (which
+            # clears the refusals): read until it is seen (a fixed sleep raced that, in CI)
+            alarm, deadline = 0, time.monotonic() + 5
+            while not alarm & BIT_LEASE and time.monotonic() < deadline:
+                alarm = probe.words(ALARM_D, 1)[0]
+            assert alarm == BIT_LEASE
+            assert not probe.client.read_coils(ST_HOMING_M, 1)[0]  # the home was not taken
             out, err = first.communicate(timeout=120)
         assert first.returncode == 0, err
         assert "job done: 1 of 1 boxes placed" in out

@@ -55,9 +55,15 @@ DRIVE_INTERVAL_HEX = (
     "00000000"
     "02"  # terminals, pp pulses, np pulses, levels (b1 = NP)
 )
-# DriveState: axis 0, seq 7, OP off, INP on, ALM on (no alarm), RD on; shaft -5 enc.
-DRIVE_STATE = DriveState(0, 7, (False, True, True, True), -5)
-DRIVE_STATE_HEX = "0000000f1100000000070efffffffffffffffb"
+# DriveState: axis 0, seq 7, OP off, INP on, ALM on (no alarm), RD on; shaft -5 enc; the
+# promise: 12 more intervals with at most 79 pulses each, the shaft inside [-9, 40] and at
+# most 4 enc further up per interval.
+DRIVE_STATE = DriveState(0, 7, (False, True, True, True), -5, False, 12, 79, -9, 40, 4)
+DRIVE_STATE_HEX = (
+    "0000002711"  # length 39 (type + 38-byte body), type 0x11
+    "00" "00000007" "0e" "fffffffffffffffb"  # axis, seq, outputs, position_enc
+    "000c" "004f" "fffffffffffffff7" "0000000000000028" "00000004"  # quiet, cap, lo, hi, step
+)  # fmt: skip
 
 
 def test_drive_interval_encodes_to_the_documented_bytes_and_back() -> None:
@@ -86,8 +92,15 @@ def test_drive_state_encodes_to_the_documented_bytes_and_back() -> None:
     assert FrameReader().feed(bytes.fromhex(DRIVE_STATE_HEX)) == [DRIVE_STATE]
 
 
+def test_a_promise_whose_range_leaves_out_the_shaft_is_a_broken_frame() -> None:
+    raw = DRIVE_STATE_HEX.replace("fffffffffffffff7", "fffffffffffffffc")  # lo -4 > -5
+    message = r"drive state: shaft -5 outside its promise \[-4, 40\]"
+    with pytest.raises(FieldLinkError, match=message):
+        FrameReader().feed(bytes.fromhex(raw))
+
+
 def test_drive_state_carries_rest_in_bit_4_of_the_outputs() -> None:
-    rest = DriveState(0, 7, (False, True, True, True), -5, rest=True)
+    rest = DriveState(0, 7, (False, True, True, True), -5, True, 12, 79, -9, 40, 4)
     raw = DRIVE_STATE_HEX.replace("070e", "071e")  # outputs 0x0e | b4
     assert encode(rest).hex() == raw
     assert FrameReader().feed(bytes.fromhex(raw)) == [rest]
@@ -100,14 +113,15 @@ def test_mechanics_frames_pack_switches_three_bits_per_axis() -> None:
     # x [-5, 7), y [open, 100), z [0, open), w [-1, 1) (an open end is the i64's end)
     switches = ((True, False, False), (False, True, False), (False,) * 3, (False, False, True))
     bands = ((-5, 7), (-(1 << 63), 100), (0, (1 << 63) - 1), (-1, 1))
-    state = MechState(9, switches, True, 3, bands)
+    state = MechState(9, switches, True, 3, bands, quiet=140)  # the gripper: 140 more intervals
     assert encode(state).hex() == (
-        "0000004c21"  # length 76 (type + 75-byte body), type 0x21
+        "0000004e21"  # length 78 (type + 77-byte body), type 0x21
         "00000009" "0811" "01" "00000003"  # seq, switches, gripper closed, placed
         "fffffffffffffffb" "0000000000000007"
         "8000000000000000" "0000000000000064"
         "0000000000000000" "7fffffffffffffff"
         "ffffffffffffffff" "0000000000000001"
+        "008c"  # quiet
     )  # fmt: skip
     interval = MechInterval(9, 0, 1_000_000, (1, -1, 0, 2), True, True)
     raw = encode(interval)
@@ -143,7 +157,7 @@ def test_hello_carries_the_devices_as_bits() -> None:
         ("0000000010", "frame length 0: must be 1-"),
         ("ffffffff10", "frame length 4294967295"),
         ("000000027f00", "frame type 0x7f: unknown (length 2)"),
-        ("00000003110000", "frame type 0x11: length 3, must be 15"),
+        ("00000003110000", "frame type 0x11: length 3, must be 39"),
         ("0000000401000100", "hello: device bits 0x00"),
         ("0000000401000120", "hello: device bits 0x20"),
         ("0000000203ff", "frame type 0x03: text is not UTF-8"),
@@ -157,7 +171,7 @@ def test_a_malformed_frame_is_refused_naming_the_rule(hex_bytes: str, message: s
 def test_an_incomplete_frame_waits_for_more_bytes() -> None:
     reader = FrameReader()
     assert reader.feed(bytes.fromhex(DRIVE_STATE_HEX)[:-1]) == []
-    assert reader.pending_bytes == 18  # all 19 bytes but the last
+    assert reader.pending_bytes == 42  # all 43 bytes but the last
 
 
 def test_a_version_mismatch_names_both_versions() -> None:

@@ -41,6 +41,7 @@ def test_the_two_box_job_over_five_service_processes_is_bit_identical_to_the_cel
             linked.start(set(DEVICES))
             over_link = play_job(linked, desc, BOXES)
             assert linked.linked.master.deaths == 0
+            assert linked.linked.master.broken_promises == 0  # every promise held
             assert all(p.poll() is None for p in procs)  # every service still running
     finally:
         linked.close()
@@ -146,4 +147,62 @@ def test_an_answer_for_an_interval_not_asked_kills_the_device_and_is_not_applied
         assert not image.alive["x"] and image.outputs["x"] == (False, False, False, False)
         assert linked.linked.master.deaths == 1
     finally:
+        linked.close()
+
+
+def test_a_promise_spares_the_wait_and_a_broken_one_is_counted_and_ends_it() -> None:
+    """A hand-written station promises (quiet 30, cap 1000, 1 enc per interval) at interval 1:
+    the plc scans on through interval 17 without an answer (the frames go out 16 at a time);
+    the station then answers interval 2 with other outputs: counted as broken, and interval
+    18 is waited for."""
+    desc = load_cell()
+    linked = LinkedCell(desc)
+    loop = linked.loop
+    host, _, port = linked.address.rpartition(":")
+    ok = (False, False, True, True)  # OP, INP off (moving), ALM, RD on
+
+    async def rogue() -> tuple[asyncio.StreamReader, asyncio.StreamWriter]:
+        reader, writer = await asyncio.open_connection(host, int(port))
+        writer.write(encode(Hello(VERSION, ("x",))))
+        frames = FrameReader()
+        while not frames.feed(await reader.read(4096)):
+            pass
+        writer.write(encode(DriveState(0, 0, ok, 7)))  # join report
+        return reader, writer
+
+    async def frames_until(reader: asyncio.StreamReader, seq: int) -> list[DriveInterval]:
+        got: list[DriveInterval] = []
+        frames = FrameReader()
+        while not got or got[-1].seq < seq:
+            got += frames.feed(await asyncio.wait_for(reader.read(65536), 10))  # type: ignore[arg-type]
+        return got
+
+    try:
+        reader, writer = loop.run_until_complete(rogue())
+        linked.start({"x"})
+        master = linked.linked.master
+
+        async def play() -> None:
+            step = asyncio.ensure_future(linked.linked.step(1))
+            await frames_until(reader, 1)
+            writer.write(encode(DriveState(0, 1, ok, 8, False, 30, 1000, 0, 100, 1)))
+            await step
+            await asyncio.wait_for(linked.linked.step(16), 5)  # no answer needed
+            sent = await frames_until(reader, 17)
+            assert [f.seq for f in sent] == list(range(2, 18))
+            writer.write(encode(DriveState(0, 2, (False, True, True, True), 9)))  # broken
+            writer.write(b"".join(encode(DriveState(0, s, ok, 9)) for s in range(3, 18)))
+            await asyncio.sleep(0.2)
+            assert master.broken_promises == 1
+            step = asyncio.ensure_future(linked.linked.step(1))
+            await frames_until(reader, 18)
+            await asyncio.sleep(0.1)
+            assert not step.done()  # interval 18 waits for its answer
+            writer.write(encode(DriveState(0, 18, ok, 10)))
+            await asyncio.wait_for(step, 5)
+
+        loop.run_until_complete(play())
+        assert master.image.shafts_enc["x"] == 10 and master.deaths == 0
+    finally:
+        writer.close()
         linked.close()
