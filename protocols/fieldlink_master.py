@@ -4,12 +4,15 @@ The master listens (TCP or a Unix socket); each field service connects, says Hel
 version and devices, and is welcomed with the shafts' positions and the virtual time, then
 reports its lines once. Per interval `interval()` sends every drive its DriveInterval, waits
 for the DriveStates, then sends the mechanics its MechInterval and waits for the MechState;
-an answer known already (protocols/fieldlink_known.py) is not waited for: such frames are
-sent FLUSH_INTERVALS at a time, and every answer is still checked off in order as it comes.
-A station that closes, breaks the protocol, or does not answer within `reply_timeout_s` is a
-dead device from then on: its connection is closed (a late answer is never applied, no
-interval is sent twice) and its drive reads as unpowered (no RD, no INP, ALM open); only a
-fresh connection (a new Hello: a power-on) brings it back.
+an answer known already (protocols/fieldlink_known.py: a drive at rest or within its
+promise, the mechanics inside its bands) is not waited for: such frames are sent
+FLUSH_INTERVALS at a time, and every answer is still checked off in order as it comes. A
+remote mechanics is sent no interval that would only set its shafts while some shaft is known
+only by its drive's promise; `drain()` brings it up to date. A station that closes, breaks
+the protocol, or does not answer within `reply_timeout_s` is a dead device from then on: its
+connection is closed (a late answer is never applied, no interval is sent twice) and its
+drive reads as unpowered (no RD, no INP, ALM open); only a fresh connection (a new Hello: a
+power-on) brings it back.
 """
 
 from __future__ import annotations
