@@ -38,8 +38,8 @@ class KnownAnswers:
     """The master's bookkeeping for the rules above, per drive (x, y, z, w) and the mechanics."""
 
     __slots__ = (
-        "bands", "cap", "from_seq", "hi", "lo", "mech_key", "mech_until", "promise_key", "rest",
-        "sent", "start", "step", "until",
+        "bands", "cap", "covered", "exact", "from_seq", "hi", "last_sent", "lo", "mech_key",
+        "mech_until", "outputs", "promise_key", "rest", "sent", "start", "step", "until",
     )  # fmt: skip
 
     def __init__(self) -> None:
@@ -54,6 +54,12 @@ class KnownAnswers:
         self.from_seq = [0, 0, 0, 0]  # the most it moves per interval (enc, signed)
         self.step = [0, 0, 0, 0]
         self.promise_key: list[object] = [None, None, None, None]
+        self.outputs: list[object] = [None, None, None, None]  # the outputs it promised
+        self.covered = [0, 0, 0, 0]  # the last interval sent on that promise
+        self.last_sent = [0, 0, 0, 0]  # the last interval drive k was sent
+        # whether drive k's last answer is to its last interval (False while answers to
+        # promised intervals are owed: its shaft is then known only by its range)
+        self.exact = [True, True, True, True]
         self.mech_until = 0  # the gripper's promise: up to this seq, for intervals like
         self.mech_key: object = None  # (dt_ns, grip)
 
@@ -65,6 +71,7 @@ class KnownAnswers:
         key = (dt_ns, terminals, pp.level, np.level)
         before = self.sent[k]
         self.sent[k] = key
+        self.last_sent[k] = seq
         if self.rest[k] and not pp.pulses and not np.pulses and key == before:
             return REST
         cap = self.cap[k]
@@ -74,15 +81,55 @@ class KnownAnswers:
             and pp.pulses <= cap
             and np.pulses <= cap
         ):  # (a zero stop too: no Z phase is met inside the promise, OP stays OFF)
+            self.exact[k] = False
+            self.covered[k] = seq
             return PROMISED
         self.until[k] = 0  # broken: the next promise comes with this interval's answer
         return UNKNOWN
 
+    def answer(
+        self,
+        k: int,
+        seq: int,
+        outputs: object,
+        position: int,
+        rest: bool,
+        promise: tuple[int, int, int, int, int],
+    ) -> bool:
+        """Drive k's answer to interval seq (its DriveState: outputs, shaft, rest and promise
+        (quiet, cap, lo, hi, step)), in order; False if it breaks the promise the interval was
+        sent on (the promise then ends). The rules take it from here only if it is the answer
+        to the last interval sent (or a join report, seq 0)."""
+        held = True
+        if self.from_seq[k] < seq <= self.covered[k]:
+            lo, hi = self.shaft_range(k, seq)
+            if outputs != self.outputs[k] or not lo <= position <= hi:
+                held = False
+                self.until[k] = 0
+        if seq == self.last_sent[k] or not seq:
+            self.rest[k] = rest
+            self.promise(k, seq, outputs, position, *promise)
+        elif not rest:
+            self.rest[k] = False  # (never wrong to wait)
+        return held
+
     def promise(
-        self, k: int, seq: int, position: int, quiet: int, cap: int, lo: int, hi: int, step: int
+        self,
+        k: int,
+        seq: int,
+        outputs: object,
+        position: int,
+        quiet: int,
+        cap: int,
+        lo: int,
+        hi: int,
+        step: int,
     ) -> None:
         """Drive k's promise, from its answer to interval seq (the last interval it was sent),
-        made with its shaft at `position`."""
+        made with these outputs and its shaft at `position`."""
+        self.exact[k] = True
+        self.outputs[k] = outputs
+        self.covered[k] = seq
         self.until[k] = seq + quiet
         self.cap[k] = cap
         self.lo[k] = lo
@@ -98,6 +145,19 @@ class KnownAnswers:
         if self.step[k] >= 0:
             return self.lo[k], min(self.hi[k], reach + 1)
         return max(self.lo[k], reach - 1), self.hi[k]
+
+    def mechanics_at(
+        self, seq: int, dt_ns: int, shafts: tuple[int, int, int, int], grip: bool, closed: bool
+    ) -> int:
+        """mechanics() for interval seq, each shaft where its drive's last answer put it or,
+        while that drive is owed answers to promised intervals, anywhere in its range."""
+        exact = self.exact
+        if all(exact):
+            return self.mechanics(seq, dt_ns, shafts, shafts, grip, closed)
+        span = [(shafts[k], shafts[k]) if exact[k] else self.shaft_range(k, seq) for k in range(4)]
+        lo = (span[0][0], span[1][0], span[2][0], span[3][0])
+        hi = (span[0][1], span[1][1], span[2][1], span[3][1])
+        return self.mechanics(seq, dt_ns, lo, hi, grip, closed)
 
     def mechanics(
         self,
@@ -139,3 +199,5 @@ class KnownAnswers:
             self.rest[k] = False
             self.sent[k] = None
             self.until[k] = 0
+            self.covered[k] = self.from_seq[k]
+            self.exact[k] = True  # a dead drive's shaft stays where it was last reported

@@ -48,7 +48,7 @@ from protocols.fieldlink import (
     drive_interval_bytes,
     encode,
 )
-from protocols.fieldlink_known import PROMISED, REST, UNKNOWN, KnownAnswers
+from protocols.fieldlink_known import REST, UNKNOWN, KnownAnswers
 
 log = logging.getLogger(__name__)
 HELLO_TIMEOUT_S = 5.0
@@ -160,16 +160,7 @@ class FieldMaster:
         self._last_switches: object = None
         self._joined = asyncio.Event()
         self.known = KnownAnswers()
-        # per drive: the last interval it was sent; whether image.shafts_enc is its shaft
-        # after the last interval (False while answers to promised intervals are owed); the
-        # intervals after _promise_seq up to _promised_to were sent on the promise that the
-        # outputs stay _promised_outputs (an answer that breaks it is counted)
-        self._last_sent = [0, 0, 0, 0]
-        self._exact = [True, True, True, True]
-        self._promise_seq = [0, 0, 0, 0]
-        self._promised_to = [0, 0, 0, 0]
-        self._promised_outputs: list[DriveOutputs] = [DEAD_DRIVE] * 4
-        self.broken_promises = 0
+        self.broken_promises = 0  # answers unlike the promise their interval was sent on
         # a remote mechanics not given the shafts of the last interval (while some were known
         # only by their range: docs/services.md, "Answers known in advance"), and the grip
         self._mech_stale = False
@@ -277,24 +268,13 @@ class FieldMaster:
         axis = AXES[f.axis] if f.axis < 4 else "?"
         if axis not in st.devices:
             raise FieldLinkError(f"{st.name}: state of drive {axis}, not its own")
-        k, image, known = f.axis, self.image, self.known
-        if self._promise_seq[k] < f.seq <= self._promised_to[k]:
-            lo, hi = known.shaft_range(k, f.seq)
-            if f.outputs != self._promised_outputs[k] or not lo <= f.position_enc <= hi:
-                # a fault injected in the field service, or a wrong bound: wait from now on
-                self.broken_promises += 1
-                known.until[k] = 0
-                log.info("field link: drive %s left its promise at interval %d", axis, f.seq)
-        image.outputs[axis] = f.outputs
-        image.shafts_enc[axis] = f.position_enc
-        if f.seq == self._last_sent[k] or not f.seq:  # nothing sent after it: rules from here
-            known.rest[k] = f.rest
-            known.promise(k, f.seq, f.position_enc, f.quiet, f.cap, f.lo, f.hi, f.step)
-            self._exact[k] = True
-            self._promise_seq[k] = self._promised_to[k] = f.seq
-            self._promised_outputs[k] = f.outputs
-        elif not f.rest:
-            known.rest[k] = False  # (never wrong to wait)
+        promise = (f.quiet, f.cap, f.lo, f.hi, f.step)
+        if not self.known.answer(f.axis, f.seq, f.outputs, f.position_enc, f.rest, promise):
+            # a fault injected in the field service, or a wrong bound: waited for from now on
+            self.broken_promises += 1
+            log.info("field link: drive %s left its promise at interval %d", axis, f.seq)
+        self.image.outputs[axis] = f.outputs
+        self.image.shafts_enc[axis] = f.position_enc
 
     def _take_mechanics(self, st: _Station, f: MechState) -> None:
         if MECHANICS not in st.devices:
@@ -321,11 +301,7 @@ class FieldMaster:
         st.buffer.clear()
         st.pending.clear()
         for d in st.devices:
-            k = AXES.index(d) if d in AXES else None
-            self.known.forget(k)
-            if k is not None:  # a dead drive's shaft stays where it was last reported
-                self._exact[k] = True
-                self._promised_to[k] = self._promise_seq[k]
+            self.known.forget(AXES.index(d) if d in AXES else None)
         self.deaths += 1
         level = logging.INFO if why == STOPPING else logging.WARNING
         log.log(level, "field link: %s lost (%s): dead from t=%d ns", st.name, why, self.now_ns)
@@ -357,7 +333,7 @@ class FieldMaster:
         self.seq = seq = self.seq + 1
         self.now_ns = now_ns
         alive, owner, known, image = self.image.alive, self._owner, self.known, self.image
-        exact, last_sent = self._exact, self._last_sent
+        exact = known.exact
         wait: set[_Station] = set()
         used: set[_Station] = set()
         for k, axis in enumerate(AXES):
@@ -366,13 +342,8 @@ class FieldMaster:
                 st = owner[axis]
                 st.buffer.append(drive_interval_bytes(k, seq, now_ns, dt_ns, terminals[k], pp, np))
                 st.pending.append((seq, k))
-                last_sent[k] = seq
                 used.add(st)
-                how = known.drive(k, seq, dt_ns, terminals[k], pp, np)
-                if how == PROMISED:
-                    exact[k] = False
-                    self._promised_to[k] = seq
-                elif how == UNKNOWN:
+                if known.drive(k, seq, dt_ns, terminals[k], pp, np) == UNKNOWN:
                     wait.add(st)
         mech = owner.get(MECHANICS) if alive[MECHANICS] else None
         local = mech is not None and all(owner.get(a) is mech and alive[a] for a in AXES)
@@ -381,12 +352,12 @@ class FieldMaster:
             mech.buffer.append(encode(MechInterval(seq, now_ns, dt_ns, (0, 0, 0, 0), grip, True)))
             mech.pending.append((seq, 4))
             self._mech_sent = (seq, dt_ns, grip)
-            if wait or self._mechanics_known(seq, dt_ns, grip) == UNKNOWN:
+            if wait or self._mechanics_at(seq, dt_ns, grip) == UNKNOWN:
                 wait.add(mech)
         await self._exchange(wait, used)
         self._grip = grip
         if mech is not None and not local and mech.alive:
-            how = self._mechanics_known(seq, dt_ns, grip)
+            how = self._mechanics_at(seq, dt_ns, grip)
             if not all(exact):
                 if how == REST:  # it would only set the shafts: not sent
                     self._mech_stale = True
@@ -395,7 +366,7 @@ class FieldMaster:
                 if how == UNKNOWN:  # its answer needs the shafts: wait for them
                     behind = {owner.get(a) for k, a in enumerate(AXES) if not exact[k]}
                     await self._exchange({st for st in behind if st is not None}, set())
-                    how = self._mechanics_known(seq, dt_ns, grip)  # on the shafts themselves
+                    how = self._mechanics_at(seq, dt_ns, grip)  # on the shafts themselves
                 # PROMISED, the gripper timing its command: sent with the shafts known so far
                 # (each inside its band; the next frame or drain() sets them)
             self._mech_stale = not all(exact)
@@ -410,17 +381,10 @@ class FieldMaster:
                 await self._exchange({mech}, set())
         self.now_ns = now_ns + dt_ns
 
-    def _mechanics_known(self, seq: int, dt_ns: int, grip: bool) -> int:
-        """KnownAnswers.mechanics for this interval, each shaft where its drive's answer put
-        it or, under the drive's promise, anywhere in the promise's range."""
-        known, s, exact = self.known, self.image.shafts_enc, self._exact
-        pos = (s["x"], s["y"], s["z"], s["w"])
-        if all(exact):
-            return known.mechanics(seq, dt_ns, pos, pos, grip, self.image.gripper_closed)
-        span = [(pos[k], pos[k]) if exact[k] else known.shaft_range(k, seq) for k in range(4)]
-        lo = (span[0][0], span[1][0], span[2][0], span[3][0])
-        hi = (span[0][1], span[1][1], span[2][1], span[3][1])
-        return known.mechanics(seq, dt_ns, lo, hi, grip, self.image.gripper_closed)
+    def _mechanics_at(self, seq: int, dt_ns: int, grip: bool) -> int:
+        s = self.image.shafts_enc
+        shafts = (s["x"], s["y"], s["z"], s["w"])
+        return self.known.mechanics_at(seq, dt_ns, shafts, grip, self.image.gripper_closed)
 
     async def drain(self) -> None:
         """Wait for every answer owed, then give a remote mechanics the shafts of the last

@@ -152,18 +152,17 @@ def quiet_intervals(
         far = vc * m * t + (u0 - u_ss) * (1.0 - e)
         return far if far + op_margin < ahead else None
 
-    lo, hi = 0, QUIET_MAX  # the largest m with travel(m) not None (it only gets harder)
-    if travel(hi) is None:
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if travel(mid) is None:
-                hi = mid
-            else:
-                lo = mid
-        hi = lo
-    far = travel(hi) if hi else None
+    best, far = 0, None  # the largest m with travel(m) not None (it only gets harder)
+    lo, hi = 1, QUIET_MAX
+    while lo <= hi:
+        mid = (lo + hi) // 2
+        reach = travel(mid)
+        if reach is None:
+            hi = mid - 1
+        else:
+            best, far, lo = mid, reach, mid + 1
     if far is None:
         return 0, 0.0, 0.0
     # the travel's growth, t*(vc + (kp*u0 - vc)*E), never exceeds t*max(vc, kp*u0): the
     # travel in the first m intervals is at most m times that
-    return hi, far + _MARGIN_ENC, t * max(vc, kp * u0)
+    return best, far + _MARGIN_ENC, t * max(vc, kp * u0)

@@ -330,8 +330,8 @@ class MRJ4A(DriveStateMachine):
         link's master need not wait for (docs/services.md, "Answers known in advance"); the
         bounds are motion.quiet_intervals'. Made only for a moving drive that follows freely:
         servo on, no alarm, OP OFF, pulse train + sign (the direction is the sign line's
-        level), every terminal as in normal running. (0, 0, p, p, 0) where nothing is
-        promised."""
+        level), every terminal as in normal running, not at rest. (0, 0, p, p, 0) where
+        nothing is promised."""
         s, i = self._s, self._in
         pos = floor(s.position_f + 0.5)
         if (
@@ -345,6 +345,7 @@ class MRJ4A(DriveStateMachine):
             or i.res
             or i.cr
             or self._dt_ns is None
+            or self._out is self._rest  # at rest: the rest rule says more (at_rest)
         ):
             return 0, 0, pos, pos, 0
         fwd, _, _ = self._decode(

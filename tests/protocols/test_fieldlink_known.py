@@ -47,8 +47,7 @@ class Checked(DriveStation):
             self.range = known.shaft_range(k, self.seq)
             assert self.range[0] <= pos <= self.range[1]
         self.tally[how] += 1
-        known.rest[k] = d.at_rest()
-        known.promise(k, self.seq, pos, *d.promise())
+        assert known.answer(k, self.seq, d.outputs(), pos, d.at_rest(), d.promise())
         self.promised = d.outputs()
 
 

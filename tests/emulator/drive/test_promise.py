@@ -86,7 +86,7 @@ def test_a_steady_move_is_mostly_promised_and_a_stop_ends_it_within_the_promise(
         if quiet:
             assert d.outputs() == outputs and lo <= d.position_enc <= hi
     assert d.at_rest()
-    # at rest, a promise is one for a still command (the rest rule says more)
+    # at rest, no promise that the rest rule would not give already: at most a still command
     assert d.promise()[1] == 0
 
 
